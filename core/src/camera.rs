@@ -1,0 +1,261 @@
+//! The camera model: pinhole intrinsics with Brown-Conrady lens distortion
+//! (radial k1, k2, k3 and tangential p1, p2, the OpenCV convention).
+//!
+//! Conventions (DESIGN.md): camera frame x right, y down, z forward. Pixel
+//! `(i, j)` (column, row) has its centre at image coordinates `(u, v) = (i, j)`
+//! (OpenCV), so a principal point "at the centre" of a W x H sensor is
+//! `((W - 1) / 2, (H - 1) / 2)`.
+//!
+//! `range` is the radial distance along a pixel's ray (what the phase of a ToF
+//! camera measures); `depth` is the z coordinate of the point.
+
+use crate::error::{CoreError, Result};
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+/// Lens distortion coefficients (OpenCV's `k1, k2, p1, p2, k3`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Distortion {
+    pub k1: f64,
+    pub k2: f64,
+    pub k3: f64,
+    pub p1: f64,
+    pub p2: f64,
+}
+
+impl Distortion {
+    pub fn is_zero(&self) -> bool {
+        *self == Distortion::default()
+    }
+
+    /// Maps ideal normalised coordinates to distorted ones.
+    pub fn distort(&self, x: f64, y: f64) -> (f64, f64) {
+        let r2 = x * x + y * y;
+        let radial = 1.0 + r2 * (self.k1 + r2 * (self.k2 + r2 * self.k3));
+        let xd = x * radial + 2.0 * self.p1 * x * y + self.p2 * (r2 + 2.0 * x * x);
+        let yd = y * radial + self.p1 * (r2 + 2.0 * y * y) + 2.0 * self.p2 * x * y;
+        (xd, yd)
+    }
+
+    /// Inverts [`Distortion::distort`] by Newton's method on the 2 x 2
+    /// Jacobian (converges in a few steps for any lens a ToF camera has;
+    /// stops at 1e-14 in normalised units).
+    pub fn undistort(&self, xd: f64, yd: f64) -> (f64, f64) {
+        if self.is_zero() {
+            return (xd, yd);
+        }
+        let (mut x, mut y) = (xd, yd);
+        for _ in 0..30 {
+            let (fx, fy) = self.distort(x, y);
+            let (ex, ey) = (fx - xd, fy - yd);
+            if ex.abs() < 1e-14 && ey.abs() < 1e-14 {
+                break;
+            }
+            // Jacobian by central differences (h small relative to 1).
+            let h = 1e-7;
+            let (ax, ay) = self.distort(x + h, y);
+            let (bx, by) = self.distort(x - h, y);
+            let (cx, cy) = self.distort(x, y + h);
+            let (dx, dy) = self.distort(x, y - h);
+            let j11 = (ax - bx) / (2.0 * h);
+            let j21 = (ay - by) / (2.0 * h);
+            let j12 = (cx - dx) / (2.0 * h);
+            let j22 = (cy - dy) / (2.0 * h);
+            let det = j11 * j22 - j12 * j21;
+            if det.abs() < 1e-12 {
+                break;
+            }
+            x -= (j22 * ex - j12 * ey) / det;
+            y -= (-j21 * ex + j11 * ey) / det;
+        }
+        (x, y)
+    }
+}
+
+/// Pinhole intrinsics plus distortion: the geometric part of a camera
+/// profile, shared by the simulator (projection) and the navigation library
+/// (unprojection).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraModel {
+    /// Image width in pixels.
+    pub width: usize,
+    /// Image height in pixels.
+    pub height: usize,
+    /// Focal length in pixels along x (focal length / pixel pitch).
+    pub fx: f64,
+    /// Focal length in pixels along y.
+    pub fy: f64,
+    /// Principal point x in pixels (pixel centres at integers).
+    pub cx: f64,
+    /// Principal point y in pixels.
+    pub cy: f64,
+    /// Lens distortion.
+    #[serde(default)]
+    pub distortion: Distortion,
+}
+
+impl CameraModel {
+    /// A camera with the principal point at the image centre and no
+    /// distortion, from focal length and pixel pitch in metres.
+    pub fn centred(width: usize, height: usize, focal_m: f64, pitch_m: f64) -> Self {
+        let f = focal_m / pitch_m;
+        CameraModel {
+            width,
+            height,
+            fx: f,
+            fy: f,
+            cx: (width as f64 - 1.0) / 2.0,
+            cy: (height as f64 - 1.0) / 2.0,
+            distortion: Distortion::default(),
+        }
+    }
+
+    /// Checks that the parameters describe a camera.
+    pub fn validate(&self) -> Result<()> {
+        if self.width == 0 || self.height == 0 {
+            return Err(CoreError::Camera(format!(
+                "image size {} x {} must be positive",
+                self.width, self.height
+            )));
+        }
+        for (name, v) in [("fx", self.fx), ("fy", self.fy)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(CoreError::Camera(format!(
+                    "{name} = {v} must be a positive focal length in pixels"
+                )));
+            }
+        }
+        for (name, v) in [("cx", self.cx), ("cy", self.cy)] {
+            if !v.is_finite() {
+                return Err(CoreError::Camera(format!("{name} = {v} must be finite")));
+            }
+        }
+        Ok(())
+    }
+
+    /// Number of pixels.
+    pub fn len(&self) -> usize {
+        self.width * self.height
+    }
+
+    /// True for a camera with no pixels.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Horizontal and vertical field of view in radians, edge to edge.
+    pub fn fov_rad(&self) -> (f64, f64) {
+        (
+            2.0 * (self.width as f64 / 2.0 / self.fx).atan(),
+            2.0 * (self.height as f64 / 2.0 / self.fy).atan(),
+        )
+    }
+
+    /// Unit ray direction (camera frame) through image point `(u, v)`.
+    pub fn ray(&self, u: f64, v: f64) -> DVec3 {
+        let xd = (u - self.cx) / self.fx;
+        let yd = (v - self.cy) / self.fy;
+        let (x, y) = self.distortion.undistort(xd, yd);
+        DVec3::new(x, y, 1.0).normalize()
+    }
+
+    /// Unit ray direction through the centre of pixel `(col, row)`.
+    pub fn pixel_ray(&self, col: usize, row: usize) -> DVec3 {
+        self.ray(col as f64, row as f64)
+    }
+
+    /// Image point `(u, v)` of a camera-frame point in front of the camera,
+    /// or `None` behind it.
+    pub fn project(&self, p: DVec3) -> Option<(f64, f64)> {
+        if p.z <= 0.0 {
+            return None;
+        }
+        let (xd, yd) = self.distortion.distort(p.x / p.z, p.y / p.z);
+        Some((self.fx * xd + self.cx, self.fy * yd + self.cy))
+    }
+
+    /// The camera-frame point at radial distance `range` along the ray of
+    /// image point `(u, v)`.
+    pub fn point_from_range(&self, u: f64, v: f64, range: f64) -> DVec3 {
+        self.ray(u, v) * range
+    }
+
+    /// Depth (z) of the point at radial distance `range` along `(u, v)`.
+    pub fn depth_from_range(&self, u: f64, v: f64, range: f64) -> f64 {
+        self.ray(u, v).z * range
+    }
+
+    /// Unit rays of every pixel centre, row-major. Computing them once per
+    /// camera keeps undistortion out of per-frame loops.
+    pub fn pixel_rays(&self) -> Vec<DVec3> {
+        let mut rays = Vec::with_capacity(self.len());
+        for row in 0..self.height {
+            for col in 0..self.width {
+                rays.push(self.pixel_ray(col, row));
+            }
+        }
+        rays
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn ideal_profile_fov_matches_sr3000_optics() {
+        // 176 x 144 pixels of 40 um behind an 8 mm lens: fx = 200 px,
+        // FOV = 2 atan(88 / 200) = 47.50 deg, 2 atan(72 / 200) = 39.60 deg.
+        let cam = CameraModel::centred(176, 144, 8e-3, 40e-6);
+        let (h, v) = cam.fov_rad();
+        assert!((cam.fx - 200.0).abs() < 1e-9);
+        assert!((h.to_degrees() - 47.499).abs() < 1e-3, "{}", h.to_degrees());
+        assert!((v.to_degrees() - 39.597).abs() < 1e-3, "{}", v.to_degrees());
+        let c = cam.pixel_ray(0, 0);
+        assert!(c.x < 0.0 && c.y < 0.0);
+    }
+
+    #[test]
+    fn project_inverts_ray_with_distortion() {
+        for seed in 0..50u64 {
+            let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+            let mut cam = CameraModel::centred(176, 144, 8e-3, 40e-6);
+            cam.distortion = Distortion {
+                k1: rng.random_range(-0.3..0.3),
+                k2: rng.random_range(-0.1..0.1),
+                k3: rng.random_range(-0.02..0.02),
+                p1: rng.random_range(-0.005..0.005),
+                p2: rng.random_range(-0.005..0.005),
+            };
+            let u = rng.random_range(0.0..175.0);
+            let v = rng.random_range(0.0..143.0);
+            let range = rng.random_range(0.1..7.0);
+            let p = cam.point_from_range(u, v, range);
+            assert!((p.length() - range).abs() < 1e-12);
+            let (u2, v2) = cam.project(p).unwrap();
+            // Newton converges to 1e-14 normalised = 2e-12 px.
+            assert!((u - u2).abs() < 1e-8 && (v - v2).abs() < 1e-8, "seed {seed}: {u},{v} vs {u2},{v2}");
+        }
+    }
+
+    #[test]
+    fn barrel_distortion_pulls_corners_inwards() {
+        let mut cam = CameraModel::centred(176, 144, 8e-3, 40e-6);
+        let undist = cam.pixel_ray(0, 0);
+        cam.distortion.k1 = -0.2;
+        let dist = cam.pixel_ray(0, 0);
+        // With k1 < 0 the image corner sees further out than the pinhole.
+        assert!(dist.z < undist.z);
+    }
+
+    #[test]
+    fn validate_rejects_bad_focal_length() {
+        let mut cam = CameraModel::centred(176, 144, 8e-3, 40e-6);
+        cam.fx = -1.0;
+        let e = cam.validate().unwrap_err().to_string();
+        assert!(e.contains("fx = -1"), "{e}");
+    }
+}

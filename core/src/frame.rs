@@ -1,0 +1,207 @@
+//! A frame: named f32 channels of one image, stored as one multi-channel
+//! OpenEXR file (scan lines, increasing line order, so the same data gives
+//! the same bytes).
+//!
+//! Channel names (DESIGN.md): `range`, `amplitude`, `intensity`, truth
+//! `gt.range`, `gt.depth`, `gt.label`, `gt.normal.X/Y/Z`, optional
+//! `confidence`, `gt.range_direct`, `tap0..tap3`.
+
+use crate::error::{CoreError, Result};
+use crate::fsutil::write_atomic_with;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// Channel names used across tofpipe.
+pub mod channels {
+    pub const RANGE: &str = "range";
+    pub const AMPLITUDE: &str = "amplitude";
+    pub const INTENSITY: &str = "intensity";
+    pub const CONFIDENCE: &str = "confidence";
+    pub const GT_RANGE: &str = "gt.range";
+    pub const GT_RANGE_DIRECT: &str = "gt.range_direct";
+    pub const GT_DEPTH: &str = "gt.depth";
+    pub const GT_LABEL: &str = "gt.label";
+    pub const GT_NORMAL_X: &str = "gt.normal.X";
+    pub const GT_NORMAL_Y: &str = "gt.normal.Y";
+    pub const GT_NORMAL_Z: &str = "gt.normal.Z";
+}
+
+/// What a pixel sees, as stored in the `gt.label` channel (as f32).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[repr(u8)]
+pub enum Label {
+    /// The ray left the scene (an open pipe end): code 0.
+    Nothing = 0,
+    /// The wall of the pipe run the camera is in, or its straight
+    /// continuation through a junction: code 1.
+    PipeWall = 1,
+    /// The wall of a branch pipe seen through a junction opening, or of a
+    /// bend (torus section), or of any other run: code 2.
+    BranchOrBend = 2,
+    /// A flat wall closing a pipe end: code 3.
+    EndWall = 3,
+    /// An obstacle (box or plate): code 4.
+    Obstacle = 4,
+}
+
+impl Label {
+    pub const ALL: [Label; 5] = [
+        Label::Nothing,
+        Label::PipeWall,
+        Label::BranchOrBend,
+        Label::EndWall,
+        Label::Obstacle,
+    ];
+
+    pub fn code(self) -> f32 {
+        self as u8 as f32
+    }
+
+    pub fn from_code(code: f32) -> Option<Label> {
+        Label::ALL.into_iter().find(|l| l.code() == code)
+    }
+}
+
+/// One image of named f32 channels, row-major, `width * height` each.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    pub width: usize,
+    pub height: usize,
+    channels: BTreeMap<String, Vec<f32>>,
+}
+
+impl Frame {
+    pub fn new(width: usize, height: usize) -> Self {
+        Frame {
+            width,
+            height,
+            channels: BTreeMap::new(),
+        }
+    }
+
+    /// Adds or replaces a channel.
+    pub fn insert(&mut self, name: &str, data: Vec<f32>) -> Result<()> {
+        if data.len() != self.width * self.height {
+            return Err(CoreError::SizeMismatch {
+                expected_w: self.width,
+                expected_h: self.height,
+                got_w: data.len(),
+                got_h: 1,
+            });
+        }
+        self.channels.insert(name.to_string(), data);
+        Ok(())
+    }
+
+    pub fn get(&self, name: &str) -> Option<&[f32]> {
+        self.channels.get(name).map(|v| v.as_slice())
+    }
+
+    /// The channel, or an error naming it.
+    pub fn channel(&self, name: &str) -> Result<&[f32]> {
+        self.get(name)
+            .ok_or_else(|| CoreError::MissingChannel(name.to_string()))
+    }
+
+    pub fn channel_names(&self) -> impl Iterator<Item = &str> {
+        self.channels.keys().map(|s| s.as_str())
+    }
+
+    /// Value of a channel at (col, row).
+    pub fn at(&self, name: &str, col: usize, row: usize) -> Option<f32> {
+        self.get(name).map(|c| c[row * self.width + col])
+    }
+
+    /// Writes the frame as one multi-channel f32 EXR, atomically. ZIP
+    /// compression of scan-line blocks in increasing order: deterministic
+    /// bytes, readable by any EXR viewer and by Python's OpenEXR.
+    pub fn write_exr(&self, path: &Path) -> Result<()> {
+        use exr::prelude::*;
+        let list: Vec<AnyChannel<FlatSamples>> = self
+            .channels
+            .iter()
+            .map(|(name, data)| AnyChannel::new(name.as_str(), FlatSamples::F32(data.clone())))
+            .collect();
+        let channels = AnyChannels::sort(SmallVec::from_vec(list));
+        let layer = Layer::new(
+            (self.width, self.height),
+            LayerAttributes::default(),
+            Encoding {
+                compression: Compression::ZIP16,
+                blocks: Blocks::ScanLines,
+                line_order: LineOrder::Increasing,
+            },
+            channels,
+        );
+        let image = Image::from_layer(layer);
+        write_atomic_with(path, |tmp| {
+            image
+                .write()
+                .non_parallel()
+                .to_file(tmp)
+                .map_err(|e| CoreError::Exr {
+                    path: path.to_path_buf(),
+                    message: e.to_string(),
+                })
+        })
+    }
+
+    /// Reads a frame written by [`Frame::write_exr`] (or any scan-line or
+    /// tiled EXR whose first layer holds f32, f16 or u32 channels).
+    pub fn read_exr(path: &Path) -> Result<Frame> {
+        use exr::prelude::*;
+        let image = read_first_flat_layer_from_file(path).map_err(|e| CoreError::Exr {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        let size = image.layer_data.size;
+        let mut frame = Frame::new(size.width(), size.height());
+        for ch in image.layer_data.channel_data.list.iter() {
+            let data: Vec<f32> = match &ch.sample_data {
+                FlatSamples::F32(v) => v.clone(),
+                FlatSamples::F16(v) => v.iter().map(|x| x.to_f32()).collect(),
+                FlatSamples::U32(v) => v.iter().map(|&x| x as f32).collect(),
+            };
+            frame.insert(&ch.name.to_string(), data)?;
+        }
+        Ok(frame)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exr_round_trip_keeps_names_and_values() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut f = Frame::new(5, 3);
+        let ramp: Vec<f32> = (0..15).map(|i| i as f32 * 0.25 - 1.0).collect();
+        f.insert("range", ramp.clone()).unwrap();
+        f.insert("gt.normal.X", vec![f32::NAN; 15]).unwrap();
+        f.insert("gt.label", vec![2.0; 15]).unwrap();
+        let p = dir.path().join("f.exr");
+        f.write_exr(&p).unwrap();
+        let g = Frame::read_exr(&p).unwrap();
+        assert_eq!(g.width, 5);
+        assert_eq!(g.channel("range").unwrap(), ramp.as_slice());
+        assert!(g.channel("gt.normal.X").unwrap().iter().all(|x| x.is_nan()));
+        assert_eq!(g.at("gt.label", 4, 2), Some(2.0));
+        assert!(matches!(g.channel("tap0"), Err(CoreError::MissingChannel(_))));
+    }
+
+    #[test]
+    fn wrong_channel_length_is_rejected() {
+        let mut f = Frame::new(4, 4);
+        assert!(f.insert("range", vec![0.0; 15]).is_err());
+    }
+
+    #[test]
+    fn label_codes_round_trip() {
+        for l in Label::ALL {
+            assert_eq!(Label::from_code(l.code()), Some(l));
+        }
+        assert_eq!(Label::from_code(9.0), None);
+    }
+}
