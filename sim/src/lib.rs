@@ -1,1 +1,29 @@
-pub mod placeholder {}
+//! tofpipe-sim: scene -> frames.
+//!
+//! * [`scene`]: scene files (TOML), validated with errors that name file,
+//!   line and field.
+//! * [`network`]: the pipe network built from a scene: runs, bends,
+//!   junctions, end caps, obstacles, in world coordinates.
+//! * [`geometry`]: analytic primitives (cylinder, torus section, disk, box)
+//!   in an obvhs BVH; the free space is the union of the pipe interiors.
+//! * [`trajectory`]: camera poses along a route.
+//! * [`render`]: rays per pixel, radiometry of the camera's own emitter,
+//!   phasors at the modulation frequency.
+//! * [`sensor`]: light -> range, amplitude, intensity.
+//! * [`truth`]: per-frame truth (landmarks, obstacles, pipe axis).
+//! * [`mesh`]: the same geometry as a triangle mesh (PLY).
+//! * [`profile`]: camera profiles.
+
+pub mod error;
+pub mod geometry;
+pub mod mesh;
+pub mod network;
+pub mod profile;
+pub mod quartic;
+pub mod render;
+pub mod scene;
+pub mod sensor;
+pub mod trajectory;
+pub mod truth;
+
+pub use error::{Result, SimError};

@@ -1,0 +1,395 @@
+//! Analytic primitives in an obvhs BVH.
+//!
+//! The free space of a network is the union of the pipe interiors (run
+//! cylinders and bend torus sections). A hit on a pipe wall counts only if
+//! the hit point is not strictly inside another pipe's interior: that one
+//! rule cuts junction openings into the main wall, removes the part of a
+//! branch inside the main pipe and joins bends to their runs, exactly, with
+//! no tessellation. Intersections are computed in f64 (obvhs traverses in
+//! f32 and only orders candidates); hits are exact to f64 round-off.
+
+use crate::network::{Network, NodeKind};
+use crate::quartic;
+use crate::scene::ObstacleKind;
+use glam::{DVec3, Vec3A};
+use obvhs::{BvhBuildParams, aabb::Aabb, cwbvh::CwBvh, ray::Ray};
+use tofpipe_core::frame::Label;
+
+/// Tolerance of the interior test (m): a point closer than this to another
+/// pipe's wall is not inside it, so seams between a run and its bend (where
+/// the two surfaces touch) stay closed.
+pub const INTERIOR_EPS: f64 = 1e-9;
+
+#[derive(Debug, Clone)]
+pub enum Shape {
+    /// Finite open cylinder from `a` along unit `u` for `len`, radius `r`.
+    Cylinder { a: DVec3, u: DVec3, len: f64, r: f64 },
+    /// Torus section: centre, unit normal `n`, in-plane unit `e1` (towards
+    /// the arc start) and `e2` (tangent at the start), arc angle `angle`.
+    Torus { c: DVec3, n: DVec3, e1: DVec3, e2: DVec3, major: f64, minor: f64, angle: f64 },
+    /// Flat disk: centre, unit normal, radius.
+    Disk { c: DVec3, n: DVec3, r: f64 },
+    /// Oriented box: centre, unit axes, half extents.
+    Box { c: DVec3, axes: [DVec3; 3], half: [f64; 3] },
+}
+
+/// What a primitive belongs to, for labels and truth.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Owner {
+    Run(usize),
+    Bend(usize),
+    Cap(usize),
+    Obstacle(usize),
+}
+
+#[derive(Debug, Clone)]
+pub struct Primitive {
+    pub shape: Shape,
+    pub albedo: f64,
+    pub owner: Owner,
+    /// Indices of pipe primitives whose interior hides parts of this one.
+    pub clip: Vec<u32>,
+}
+
+impl obvhs::Boundable for Primitive {
+    fn aabb(&self) -> Aabb {
+        let (lo, hi) = self.bounds();
+        Aabb::new(Vec3A::from(lo.as_vec3()) - 1e-4, Vec3A::from(hi.as_vec3()) + 1e-4)
+    }
+}
+
+/// A surface hit.
+#[derive(Debug, Clone, Copy)]
+pub struct Hit {
+    pub t: f64,
+    pub point: DVec3,
+    /// Unit normal facing the ray origin.
+    pub normal: DVec3,
+    pub prim: usize,
+}
+
+impl Primitive {
+    /// World-space bounds (lo, hi).
+    pub fn bounds(&self) -> (DVec3, DVec3) {
+        match &self.shape {
+            Shape::Cylinder { a, u, len, r } => {
+                let b = *a + *u * *len;
+                let e = DVec3::new((1.0 - u.x * u.x).max(0.0).sqrt(), (1.0 - u.y * u.y).max(0.0).sqrt(), (1.0 - u.z * u.z).max(0.0).sqrt()) * *r;
+                (a.min(b) - e, a.max(b) + e)
+            }
+            Shape::Torus { c, n, e1, e2, major, minor, angle } => {
+                // Bound the arc by sampling it, then pad by the tube radius.
+                let mut lo = DVec3::splat(f64::INFINITY);
+                let mut hi = DVec3::splat(f64::NEG_INFINITY);
+                let steps = 64;
+                for i in 0..=steps {
+                    let phi = angle * i as f64 / steps as f64;
+                    let p = *c + *major * (phi.cos() * *e1 + phi.sin() * *e2);
+                    lo = lo.min(p);
+                    hi = hi.max(p);
+                }
+                // Sampling error of the chord is at most R (1 - cos(dphi/2)).
+                let sag = major * (1.0 - (angle / steps as f64 / 2.0).cos());
+                let _ = n;
+                (lo - (minor + sag), hi + (minor + sag))
+            }
+            Shape::Disk { c, n, r } => {
+                let e = DVec3::new((1.0 - n.x * n.x).max(0.0).sqrt(), (1.0 - n.y * n.y).max(0.0).sqrt(), (1.0 - n.z * n.z).max(0.0).sqrt()) * *r;
+                (*c - e, *c + e)
+            }
+            Shape::Box { c, axes, half } => {
+                let e = DVec3::new(
+                    (0..3).map(|k| (axes[k].x * half[k]).abs()).sum(),
+                    (0..3).map(|k| (axes[k].y * half[k]).abs()).sum(),
+                    (0..3).map(|k| (axes[k].z * half[k]).abs()).sum(),
+                );
+                (*c - e, *c + e)
+            }
+        }
+    }
+
+    /// True if `p` is strictly inside this pipe primitive's interior.
+    pub fn contains(&self, p: DVec3) -> bool {
+        match &self.shape {
+            Shape::Cylinder { a, u, len, r } => {
+                let q = p - *a;
+                let s = q.dot(*u);
+                s > INTERIOR_EPS && s < len - INTERIOR_EPS && (q - *u * s).length_squared() < (r - INTERIOR_EPS).powi(2)
+            }
+            Shape::Torus { c, n, e1, e2, major, minor, angle } => {
+                let q = p - *c;
+                let z = q.dot(*n);
+                let (x, y) = (q.dot(*e1), q.dot(*e2));
+                let phi = y.atan2(x);
+                if phi < 1e-12 || phi > angle - 1e-12 {
+                    return false;
+                }
+                let rho = x.hypot(y) - major;
+                rho * rho + z * z < (minor - INTERIOR_EPS).powi(2)
+            }
+            _ => false,
+        }
+    }
+
+    /// Roots (ray parameters) of the ray with this primitive's surface in
+    /// `(tmin, tmax)`, ascending, with the outward surface normal.
+    fn candidates(&self, o: DVec3, d: DVec3, tmin: f64, tmax: f64, out: &mut Vec<(f64, DVec3)>) {
+        out.clear();
+        match &self.shape {
+            Shape::Cylinder { a, u, len, r } => {
+                let w = o - *a;
+                let (dd, wd) = (d.dot(*u), w.dot(*u));
+                let dp = d - *u * dd;
+                let wp = w - *u * wd;
+                let qa = dp.length_squared();
+                if qa < 1e-300 {
+                    return;
+                }
+                let qb = dp.dot(wp);
+                let qc = wp.length_squared() - r * r;
+                let disc = qb * qb - qa * qc;
+                if disc < 0.0 {
+                    return;
+                }
+                // Numerically stable quadratic roots.
+                let sq = disc.sqrt();
+                let q = -(qb + qb.signum() * sq);
+                let (mut t0, mut t1) = if q == 0.0 { (-qb / qa, -qb / qa) } else { (q / qa, qc / q) };
+                if t0 > t1 {
+                    std::mem::swap(&mut t0, &mut t1);
+                }
+                for t in [t0, t1] {
+                    if t > tmin && t < tmax {
+                        let s = wd + t * dd;
+                        if (0.0..=*len).contains(&s) {
+                            let p = o + d * t;
+                            let radial = p - *a - *u * s;
+                            out.push((t, radial / *r));
+                        }
+                    }
+                }
+            }
+            Shape::Torus { c, n, e1, e2, major, minor, angle } => {
+                // Local frame: x = e1, y = e2, z = n. Start the ray near the
+                // torus (at the entry of its bounding sphere) to keep the
+                // quartic well conditioned, then shift back.
+                let ol = o - *c;
+                let bound = major + minor;
+                let b = ol.dot(d);
+                let disc = b * b - (ol.length_squared() - bound * bound);
+                if disc < 0.0 {
+                    return;
+                }
+                let sq = disc.sqrt();
+                let (s0, s1) = ((-b - sq).max(tmin), (-b + sq).min(tmax));
+                if s0 >= s1 {
+                    return;
+                }
+                let shift = s0;
+                let p0 = ol + d * shift;
+                let (ox, oy, oz) = (p0.dot(*e1), p0.dot(*e2), p0.dot(*n));
+                let (dx, dy, dz) = (d.dot(*e1), d.dot(*e2), d.dot(*n));
+                let (rr, r2) = (major * major, minor * minor);
+                let k = ox * ox + oy * oy + oz * oz + rr - r2;
+                let e = ox * dx + oy * dy + oz * dz;
+                let coeffs = [
+                    1.0,
+                    4.0 * e,
+                    4.0 * e * e + 2.0 * k - 4.0 * rr * (dx * dx + dy * dy),
+                    4.0 * e * k - 8.0 * rr * (ox * dx + oy * dy),
+                    k * k - 4.0 * rr * (ox * ox + oy * oy),
+                ];
+                for tl in quartic::roots_in(&coeffs, 0.0, s1 - shift) {
+                    let t = tl + shift;
+                    if t <= tmin || t >= tmax {
+                        continue;
+                    }
+                    let q = ol + d * t;
+                    let (x, y, z) = (q.dot(*e1), q.dot(*e2), q.dot(*n));
+                    let phi = y.atan2(x);
+                    if phi < 0.0 || phi > *angle {
+                        continue;
+                    }
+                    let rho = x.hypot(y);
+                    let centre_pt = (*e1 * x + *e2 * y) * (major / rho);
+                    let normal = (q - centre_pt).normalize();
+                    let _ = z;
+                    out.push((t, normal));
+                }
+            }
+            Shape::Disk { c, n, r } => {
+                let den = d.dot(*n);
+                if den.abs() < 1e-300 {
+                    return;
+                }
+                let t = (*c - o).dot(*n) / den;
+                if t > tmin && t < tmax && (o + d * t - *c).length_squared() <= r * r {
+                    out.push((t, *n));
+                }
+            }
+            Shape::Box { c, axes, half } => {
+                let (mut t0, mut t1) = (tmin, tmax);
+                let (mut n0, mut n1) = (DVec3::ZERO, DVec3::ZERO);
+                let oc = o - *c;
+                for k in 0..3 {
+                    let (ok, dk) = (oc.dot(axes[k]), d.dot(axes[k]));
+                    if dk.abs() < 1e-300 {
+                        if ok.abs() > half[k] {
+                            return;
+                        }
+                        continue;
+                    }
+                    let (mut ta, mut tb) = ((-half[k] - ok) / dk, (half[k] - ok) / dk);
+                    let mut na = -axes[k];
+                    if ta > tb {
+                        std::mem::swap(&mut ta, &mut tb);
+                        na = axes[k];
+                    }
+                    if ta > t0 {
+                        t0 = ta;
+                        n0 = na;
+                    }
+                    if tb < t1 {
+                        t1 = tb;
+                        n1 = -na;
+                    }
+                    if t0 > t1 {
+                        return;
+                    }
+                }
+                if t0 > tmin && n0 != DVec3::ZERO {
+                    out.push((t0, n0));
+                }
+                if t1 < tmax && t1 > tmin && n1 != DVec3::ZERO {
+                    out.push((t1, n1));
+                }
+            }
+        }
+    }
+}
+
+/// The scene's primitives in a CWBVH, in BVH order.
+pub struct SceneGeometry {
+    pub prims: Vec<Primitive>,
+    pub bvh: CwBvh,
+}
+
+impl SceneGeometry {
+    /// The analytic geometry of a network.
+    pub fn from_network(net: &Network) -> SceneGeometry {
+        let mut prims = Vec::new();
+        for (ri, r) in net.runs.iter().enumerate() {
+            let (a, b) = r.cylinder_ends(&net.nodes);
+            let len = (b - a).length();
+            if len > 1e-9 {
+                prims.push(Primitive { shape: Shape::Cylinder { a, u: r.dir, len, r: r.radius }, albedo: r.albedo, owner: Owner::Run(ri), clip: Vec::new() });
+            }
+        }
+        for (ni, n) in net.nodes.iter().enumerate() {
+            match &n.kind {
+                NodeKind::Bend(b) => prims.push(Primitive {
+                    shape: Shape::Torus { c: b.centre, n: b.normal, e1: b.e1, e2: b.e2, major: b.major, minor: b.minor, angle: b.angle },
+                    albedo: b.albedo,
+                    owner: Owner::Bend(ni),
+                    clip: Vec::new(),
+                }),
+                NodeKind::End { closed: true, albedo } => {
+                    let r = &net.runs[n.runs[0]];
+                    prims.push(Primitive { shape: Shape::Disk { c: n.position, n: r.dir_from(ni), r: r.radius }, albedo: *albedo, owner: Owner::Cap(ni), clip: Vec::new() });
+                }
+                _ => {}
+            }
+        }
+        for (oi, o) in net.obstacles.iter().enumerate() {
+            let shape = match o.kind {
+                ObstacleKind::Box => Shape::Box { c: o.centre, axes: o.axes, half: o.half },
+                ObstacleKind::Plate => Shape::Box { c: o.centre, axes: o.axes, half: o.half },
+            };
+            let mut p = Primitive { shape, albedo: o.albedo, owner: Owner::Obstacle(oi), clip: Vec::new() };
+            if o.kind == ObstacleKind::Plate {
+                // A plate's faces are disks of the pipe's radius; its rim is
+                // the pipe wall itself.
+                let r = net.runs[o.run].radius;
+                for s in [-1.0, 1.0] {
+                    prims.push(Primitive { shape: Shape::Disk { c: o.centre + o.axes[0] * (s * o.half[0]), n: o.axes[0] * s, r }, albedo: o.albedo, owner: Owner::Obstacle(oi), clip: Vec::new() });
+                }
+                continue;
+            }
+            p.clip.clear();
+            prims.push(p);
+        }
+        Self::from_prims(prims)
+    }
+
+    /// Builds the BVH over `prims` (pipe primitives get their clip lists
+    /// from overlapping bounds).
+    pub fn from_prims(mut prims: Vec<Primitive>) -> SceneGeometry {
+        let pipes: Vec<usize> = (0..prims.len()).filter(|&i| matches!(prims[i].owner, Owner::Run(_) | Owner::Bend(_))).collect();
+        let bounds: Vec<(DVec3, DVec3)> = prims.iter().map(|p| p.bounds()).collect();
+        let overlap = |i: usize, j: usize| {
+            let (a, b) = (bounds[i], bounds[j]);
+            (a.0.cmple(b.1 + 1e-6) & b.0.cmple(a.1 + 1e-6)).all()
+        };
+        let mut clips = vec![Vec::new(); prims.len()];
+        for &i in &pipes {
+            for &j in &pipes {
+                if i != j && overlap(i, j) {
+                    clips[i].push(j);
+                }
+            }
+        }
+        let mut t = std::time::Duration::ZERO;
+        let bvh = obvhs::cwbvh::builder::build_cwbvh(&prims, BvhBuildParams::medium_build(), &mut t);
+        // Reorder primitives into BVH order so hit ids index them directly.
+        let order: Vec<usize> = bvh.primitive_indices.iter().map(|&i| i as usize).collect();
+        let mut new_index = vec![0u32; prims.len()];
+        for (new, &old) in order.iter().enumerate() {
+            new_index[old] = new as u32;
+        }
+        for (i, p) in prims.iter_mut().enumerate() {
+            p.clip = clips[i].iter().map(|&j| new_index[j]).collect();
+        }
+        let mut slots: Vec<Option<Primitive>> = prims.into_iter().map(Some).collect();
+        let prims = order.iter().map(|&old| slots[old].take().expect("BVH order is a permutation")).collect();
+        SceneGeometry { prims, bvh }
+    }
+
+    /// Closest visible hit of the ray `o + t d` (unit `d`) with `t` in
+    /// `(tmin, tmax)`.
+    pub fn trace(&self, o: DVec3, d: DVec3, tmin: f64, tmax: f64) -> Option<Hit> {
+        let ray = Ray::new(Vec3A::from(o.as_vec3()), Vec3A::from(d.as_vec3()), (tmin as f32 - 1e-4).max(0.0), tmax.min(f32::MAX as f64) as f32);
+        let mut hit = obvhs::ray::RayHit::none();
+        let mut best: Option<Hit> = None;
+        let mut cands = Vec::with_capacity(4);
+        self.bvh.ray_traverse(ray, &mut hit, |r, id| {
+            let p = &self.prims[id];
+            let limit = best.map_or(tmax, |b| b.t);
+            p.candidates(o, d, tmin, limit, &mut cands);
+            for &(t, n) in cands.iter() {
+                let point = o + d * t;
+                if p.clip.iter().any(|&j| self.prims[j as usize].contains(point)) {
+                    continue;
+                }
+                let tf = (t as f32).min(r.tmax.next_down());
+                if tf < r.tmax {
+                    let normal = if n.dot(d) > 0.0 { -n } else { n };
+                    best = Some(Hit { t, point, normal, prim: id });
+                    return tf;
+                }
+            }
+            f32::INFINITY
+        });
+        best
+    }
+
+    /// The label of a primitive seen from a camera in run `run` (see
+    /// [`Label`]); `same_pipe` lists the runs that count as "pipe wall".
+    pub fn label(&self, prim: usize, same_pipe: &[usize]) -> Label {
+        match self.prims[prim].owner {
+            Owner::Run(r) if same_pipe.contains(&r) => Label::PipeWall,
+            Owner::Run(_) | Owner::Bend(_) => Label::BranchOrBend,
+            Owner::Cap(_) => Label::EndWall,
+            Owner::Obstacle(_) => Label::Obstacle,
+        }
+    }
+}

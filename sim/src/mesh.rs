@@ -1,0 +1,1 @@
+//! Triangle-mesh export (PLY) of the analytic geometry.

@@ -1,0 +1,138 @@
+//! Real roots of a polynomial inside an interval, for the ray-torus quartic.
+//!
+//! Root isolation by derivatives: the roots of `p'` split `[lo, hi]` into
+//! pieces on which `p` is monotone, so each piece holds at most one root,
+//! found by Newton's method safeguarded by bisection. Applied recursively
+//! down to the linear case. Exact to f64 round-off for simple roots; a
+//! double root (a ray exactly tangent to the surface) is found only when `p`
+//! reaches zero numerically, which is the measure-zero grazing case.
+
+/// Evaluates `p` (coefficients highest degree first) at `x` by Horner.
+fn eval(p: &[f64], x: f64) -> f64 {
+    p.iter().fold(0.0, |acc, &c| acc * x + c)
+}
+
+/// Coefficients of the derivative of `p`.
+fn derivative(p: &[f64]) -> Vec<f64> {
+    let n = p.len() - 1;
+    p[..n]
+        .iter()
+        .enumerate()
+        .map(|(i, &c)| c * (n - i) as f64)
+        .collect()
+}
+
+/// The one root of monotone `p` on `[a, b]` given `p(a)` and `p(b)` of
+/// opposite signs.
+fn monotone_root(p: &[f64], dp: &[f64], mut a: f64, mut b: f64, mut fa: f64) -> f64 {
+    let mut x = 0.5 * (a + b);
+    for _ in 0..100 {
+        let fx = eval(p, x);
+        if fx == 0.0 {
+            return x;
+        }
+        if (fx < 0.0) == (fa < 0.0) {
+            a = x;
+            fa = fx;
+        } else {
+            b = x;
+        }
+        let d = eval(dp, x);
+        let newton = x - fx / d;
+        let next = if d != 0.0 && newton > a && newton < b {
+            newton
+        } else {
+            0.5 * (a + b)
+        };
+        if (next - x).abs() <= 1e-15 * (1.0 + x.abs()) || (b - a) <= 1e-15 * (1.0 + a.abs()) {
+            return next;
+        }
+        x = next;
+    }
+    x
+}
+
+/// Real roots of `p` (highest degree first) in `[lo, hi]`, ascending.
+pub fn roots_in(p: &[f64], lo: f64, hi: f64) -> Vec<f64> {
+    // Strip leading zeros so the degree is honest.
+    let first = p.iter().position(|&c| c != 0.0);
+    let Some(first) = first else { return Vec::new() };
+    let p = &p[first..];
+    match p.len() {
+        0 | 1 => Vec::new(),
+        2 => {
+            let x = -p[1] / p[0];
+            if x >= lo && x <= hi { vec![x] } else { Vec::new() }
+        }
+        _ => {
+            let dp = derivative(p);
+            let mut cuts = vec![lo];
+            cuts.extend(roots_in(&dp, lo, hi));
+            cuts.push(hi);
+            let mut roots: Vec<f64> = Vec::new();
+            for w in cuts.windows(2) {
+                let (a, b) = (w[0], w[1]);
+                let (fa, fb) = (eval(p, a), eval(p, b));
+                let r = if fa == 0.0 {
+                    Some(a)
+                } else if (fa < 0.0) != (fb < 0.0) {
+                    Some(monotone_root(p, &dp, a, b, fa))
+                } else {
+                    None
+                };
+                if let Some(r) = r
+                    && roots.last().is_none_or(|&l| r - l > 1e-12)
+                {
+                    roots.push(r);
+                }
+            }
+            if let Some(&l) = roots.last()
+                && eval(p, hi) == 0.0
+                && hi - l > 1e-12
+            {
+                roots.push(hi);
+            }
+            roots
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn finds_all_roots_of_random_quartics() {
+        for seed in 0..500u64 {
+            let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+            let mut r: Vec<f64> = (0..4).map(|_| rng.random_range(-3.0..3.0)).collect();
+            r.sort_by(|a, b| a.partial_cmp(b).unwrap());
+            if r.windows(2).any(|w| w[1] - w[0] < 1e-3) {
+                continue;
+            }
+            // (x - r0)(x - r1)(x - r2)(x - r3) expanded.
+            let mut p = vec![1.0];
+            for &ri in &r {
+                let mut q = vec![0.0; p.len() + 1];
+                for (i, &c) in p.iter().enumerate() {
+                    q[i] += c;
+                    q[i + 1] -= c * ri;
+                }
+                p = q;
+            }
+            let found = roots_in(&p, -4.0, 4.0);
+            assert_eq!(found.len(), 4, "seed {seed}: {r:?} -> {found:?}");
+            for (a, b) in found.iter().zip(&r) {
+                // Conditioning of well-separated roots: ~1e-12 absolute.
+                assert!((a - b).abs() < 1e-9, "seed {seed}: {a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn no_roots_for_positive_polynomial() {
+        // x^4 + 1 has no real roots.
+        assert!(roots_in(&[1.0, 0.0, 0.0, 0.0, 1.0], -10.0, 10.0).is_empty());
+    }
+}

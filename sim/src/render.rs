@@ -1,0 +1,193 @@
+//! Rendering: per pixel the closest visible hit of each of its n x n
+//! sub-pixel rays, the light the camera's own emitter returns along it as a
+//! phasor at the modulation frequency, and the truth channels of the
+//! pixel-centre ray.
+//!
+//! Radiometry: a point emitter at the camera centre lights a Lambertian
+//! surface of albedo rho at distance d with incidence cos(theta); the
+//! surface sends back amplitude `rho * I0 * cos(theta) / d^2` (I0 =
+//! `emitter.intensity`, see [`crate::profile`]). The path length of the
+//! direct return is `2 d`, so its phasor is `a * exp(-i 2 pi f 2 d / c)`.
+//! There is no lens fall-off in the ideal profile.
+
+use crate::error::{Result, SimError};
+use crate::geometry::SceneGeometry;
+use crate::network::Network;
+use crate::profile::CameraProfile;
+use crate::scene::Scene;
+use crate::sensor::{self, LightImage};
+use crate::trajectory::{self, CameraPose};
+use crate::truth::frame_truth;
+use glam::DVec3;
+use rayon::prelude::*;
+use tofpipe_core::camera::CameraModel;
+use tofpipe_core::dataset::FrameTruth;
+use tofpipe_core::frame::{Frame, Label, channels};
+
+/// Rays start this far from the camera centre (m), far below any range a
+/// ToF camera can resolve, so the camera never sees its own mount.
+pub const NEAR_CLIP_M: f64 = 1e-6;
+
+/// Per-pixel truth of the pixel-centre ray.
+#[derive(Debug, Clone)]
+pub struct TruthImages {
+    pub range: Vec<f32>,
+    pub depth: Vec<f32>,
+    pub label: Vec<f32>,
+    /// Unit surface normal facing the camera, in the camera frame.
+    pub normal: [Vec<f32>; 3],
+}
+
+/// One rendered frame before it is written.
+pub struct Rendered {
+    pub frame: Frame,
+    pub truth: FrameTruth,
+    pub pose: CameraPose,
+}
+
+/// A scene ready to render: network, BVH, camera, precomputed rays.
+pub struct Renderer {
+    pub net: Network,
+    pub geom: SceneGeometry,
+    pub profile: CameraProfile,
+    pub camera: CameraModel,
+    pub poses: Vec<CameraPose>,
+    /// Sub-pixel rays of each pixel (camera frame), `n * n` per pixel.
+    rays: Vec<DVec3>,
+    /// Pixel-centre rays.
+    centre_rays: Vec<DVec3>,
+    n_sub: usize,
+}
+
+impl Renderer {
+    pub fn new(scene: &Scene, profile: CameraProfile) -> Result<Renderer> {
+        let net = Network::build(scene)?;
+        let poses = trajectory::poses(scene, &net)?;
+        let geom = SceneGeometry::from_network(&net);
+        let camera = profile.camera();
+        let n = profile.sensor.subpixel_n() as usize;
+        let mut rays = Vec::with_capacity(camera.len() * n * n);
+        for row in 0..camera.height {
+            for col in 0..camera.width {
+                for j in 0..n {
+                    for i in 0..n {
+                        let du = (i as f64 + 0.5) / n as f64 - 0.5;
+                        let dv = (j as f64 + 0.5) / n as f64 - 0.5;
+                        rays.push(camera.ray(col as f64 + du, row as f64 + dv));
+                    }
+                }
+            }
+        }
+        let centre_rays = camera.pixel_rays();
+        Ok(Renderer { net, geom, profile, camera, poses, rays, centre_rays, n_sub: n })
+    }
+
+    /// Number of frames of the trajectory.
+    pub fn len(&self) -> usize {
+        self.poses.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.poses.is_empty()
+    }
+
+    /// The pose of frame `index` (a single-pose trajectory repeats its pose).
+    pub fn pose(&self, index: usize) -> Result<CameraPose> {
+        if self.poses.len() == 1 {
+            let mut p = self.poses[0];
+            let fps = 10.0;
+            p.time_s = index as f64 / fps;
+            return Ok(p);
+        }
+        self.poses.get(index).copied().ok_or_else(|| SimError::Render(format!("frame {index} is beyond the trajectory's {} frames", self.poses.len())))
+    }
+
+    /// Light and truth images of one pose.
+    pub fn render_light(&self, pose: &CameraPose) -> (LightImage, TruthImages) {
+        let cam = &self.camera;
+        let (w, h) = (cam.width, cam.height);
+        let n2 = self.n_sub * self.n_sub;
+        let i0 = self.profile.emitter.intensity;
+        let f = self.profile.modulation_hz;
+        let same_pipe = self.net.same_pipe(pose.place.run);
+        let rot = pose.rotation;
+        let inv = rot.inverse();
+        let o = pose.position;
+        let mut light = LightImage::zeros(w, h);
+        let mut truth = TruthImages { range: vec![0.0; w * h], depth: vec![0.0; w * h], label: vec![0.0; w * h], normal: [vec![0.0; w * h], vec![0.0; w * h], vec![0.0; w * h]] };
+        let [nx, ny, nz] = &mut truth.normal;
+        light
+            .re
+            .par_chunks_mut(w)
+            .zip(light.im.par_chunks_mut(w))
+            .zip(light.dc.par_chunks_mut(w))
+            .zip(truth.range.par_chunks_mut(w))
+            .zip(truth.depth.par_chunks_mut(w))
+            .zip(truth.label.par_chunks_mut(w))
+            .zip(nx.par_chunks_mut(w))
+            .zip(ny.par_chunks_mut(w))
+            .zip(nz.par_chunks_mut(w))
+            .enumerate()
+            .for_each(|(row, ((((((((re, im), dc), tr), td), tl), tnx), tny), tnz))| {
+                for col in 0..w {
+                    let p = row * w + col;
+                    let (mut sre, mut sim, mut sdc) = (0.0, 0.0, 0.0);
+                    for k in 0..n2 {
+                        let dcam = self.rays[p * n2 + k];
+                        let d = rot * dcam;
+                        if let Some(hit) = self.geom.trace(o, d, NEAR_CLIP_M, f64::INFINITY) {
+                            let cos = hit.normal.dot(-d).max(0.0);
+                            let a = self.geom.prims[hit.prim].albedo * i0 * cos / (hit.t * hit.t);
+                            let phi = sensor::phase_of_path(2.0 * hit.t, f);
+                            sre += a * phi.cos();
+                            sim -= a * phi.sin();
+                            sdc += a;
+                        }
+                    }
+                    let inv_n = 1.0 / n2 as f64;
+                    re[col] = sre * inv_n;
+                    im[col] = sim * inv_n;
+                    dc[col] = sdc * inv_n;
+                    let dcam = self.centre_rays[p];
+                    let hit = if n2 == 1 { None } else { self.geom.trace(o, rot * dcam, NEAR_CLIP_M, f64::INFINITY) };
+                    let hit = if n2 == 1 { self.geom.trace(o, rot * dcam, NEAR_CLIP_M, f64::INFINITY) } else { hit };
+                    match hit {
+                        Some(hit) => {
+                            tr[col] = hit.t as f32;
+                            td[col] = (hit.t * dcam.z) as f32;
+                            tl[col] = self.geom.label(hit.prim, &same_pipe).code();
+                            let nc = inv * hit.normal;
+                            tnx[col] = nc.x as f32;
+                            tny[col] = nc.y as f32;
+                            tnz[col] = nc.z as f32;
+                        }
+                        None => {
+                            tl[col] = Label::Nothing.code();
+                        }
+                    }
+                }
+            });
+        (light, truth)
+    }
+
+    /// Renders frame `index` into channels plus truth.
+    pub fn render(&self, index: usize, _seed: u64) -> Result<Rendered> {
+        let pose = self.pose(index)?;
+        let (light, t) = self.render_light(&pose);
+        let out = sensor::read_out(&self.profile.sensor, self.profile.modulation_hz, &light);
+        let (w, h) = (self.camera.width, self.camera.height);
+        let mut frame = Frame::new(w, h);
+        frame.insert(channels::RANGE, out.range)?;
+        frame.insert(channels::AMPLITUDE, out.amplitude)?;
+        frame.insert(channels::INTENSITY, out.intensity)?;
+        frame.insert(channels::GT_RANGE, t.range)?;
+        frame.insert(channels::GT_DEPTH, t.depth)?;
+        frame.insert(channels::GT_LABEL, t.label)?;
+        let [x, y, z] = t.normal;
+        frame.insert(channels::GT_NORMAL_X, x)?;
+        frame.insert(channels::GT_NORMAL_Y, y)?;
+        frame.insert(channels::GT_NORMAL_Z, z)?;
+        let truth = frame_truth(&self.net, &pose);
+        Ok(Rendered { frame, truth, pose })
+    }
+}

@@ -1,0 +1,268 @@
+//! Scene files: a pipe network as a graph, obstacles, materials and a camera
+//! trajectory, in TOML. Parsing is strict (`deny_unknown_fields`) and every
+//! error names the file, the line and the field or value, and says what
+//! would be valid.
+//!
+//! ```toml
+//! format = "tofpipe-scene"      # required
+//! version = 1                   # schema version; this build reads 1
+//! name = "straight"
+//! seed = 0                      # default seed of renders (overridable)
+//!
+//! [defaults]                    # all optional
+//! diameter_m = 0.40             # inner diameter of pipes (m)
+//! albedo = 0.5                  # near-infrared albedo of walls
+//! bend_radius_m = 0.60          # bend radius at direction changes (m, axis)
+//!
+//! [[nodes]]
+//! id = "a"
+//! position = [0.0, 0.0, 0.0]    # world frame, z up (m)
+//! end = "open"                  # degree-1 nodes: "open" (default) or "closed"
+//! # end_albedo = 0.5            # albedo of the closing wall
+//! # bend_radius_m = 0.6         # degree-2 nodes with a direction change
+//!
+//! [[pipes]]
+//! id = "main"
+//! from = "a"
+//! to = "b"
+//! # diameter_m = 0.40, albedo = 0.5
+//!
+//! [[obstacles]]
+//! id = "box"
+//! pipe = "main"
+//! kind = "box"                  # "box" or "plate" (blocks the cross-section)
+//! at_m = 2.0                    # from the pipe's `from` node to the near face
+//! size_m = [0.10, 0.30, 0.10]   # box: along, across, height; plate: [thickness]
+//! # yaw_deg = 0, offset_m = 0 (lateral, + = right looking from->to),
+//! # elevation_m = (height of the bottom above the pipe bottom; default resting)
+//!
+//! [trajectory]
+//! route = ["a", "b"]            # node ids, consecutive ones joined by a pipe
+//! speed_mps = 0.30
+//! fps = 10.0
+//! start_m = 0.0                 # along the route from its first node
+//! # end_m = 2.2                 # default: the end of the route
+//! [trajectory.mount]            # optional
+//! offset_m = [0.0, 0.0]         # camera x right, y down, from the axis
+//! yaw_deg = 0.0
+//! pitch_deg = 0.0
+//! # or, instead of a route: [[trajectory.poses]] position = [..], look_at = [..]
+//! ```
+
+use crate::error::{Result, SimError, line_of};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+use toml::Spanned;
+
+/// Value of the `format` key.
+pub const FORMAT: &str = "tofpipe-scene";
+/// Schema version this build reads.
+pub const VERSION: u32 = 1;
+
+/// Default inner diameter: the 40 cm sewer pipe of seed 000 section 4.
+pub const DEFAULT_DIAMETER_M: f64 = 0.40;
+/// Default wall albedo.
+pub const DEFAULT_ALBEDO: f64 = 0.5;
+/// Default bend radius (axis): 1.5 diameters, a long-radius elbow.
+pub const DEFAULT_BEND_RADIUS_M: f64 = 0.60;
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    pub format: Spanned<String>,
+    pub version: Spanned<u32>,
+    #[serde(default)]
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    #[serde(default)]
+    pub seed: u64,
+    #[serde(default)]
+    pub defaults: Defaults,
+    pub nodes: Vec<Spanned<NodeSpec>>,
+    pub pipes: Vec<Spanned<PipeSpec>>,
+    #[serde(default)]
+    pub obstacles: Vec<Spanned<ObstacleSpec>>,
+    pub trajectory: Spanned<TrajectorySpec>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Defaults {
+    pub diameter_m: Spanned<f64>,
+    pub albedo: Spanned<f64>,
+    pub bend_radius_m: Spanned<f64>,
+}
+
+impl Default for Defaults {
+    fn default() -> Self {
+        Defaults {
+            diameter_m: Spanned::new(0..0, DEFAULT_DIAMETER_M),
+            albedo: Spanned::new(0..0, DEFAULT_ALBEDO),
+            bend_radius_m: Spanned::new(0..0, DEFAULT_BEND_RADIUS_M),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum EndKind {
+    #[default]
+    Open,
+    Closed,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NodeSpec {
+    pub id: Spanned<String>,
+    pub position: Spanned<[f64; 3]>,
+    #[serde(default)]
+    pub end: Option<Spanned<EndKind>>,
+    #[serde(default)]
+    pub end_albedo: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub bend_radius_m: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PipeSpec {
+    pub id: Spanned<String>,
+    pub from: Spanned<String>,
+    pub to: Spanned<String>,
+    #[serde(default)]
+    pub diameter_m: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub albedo: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ObstacleKind {
+    Box,
+    Plate,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObstacleSpec {
+    pub id: Spanned<String>,
+    pub pipe: Spanned<String>,
+    pub kind: ObstacleKind,
+    pub at_m: Spanned<f64>,
+    pub size_m: Spanned<Vec<f64>>,
+    #[serde(default)]
+    pub yaw_deg: f64,
+    #[serde(default)]
+    pub offset_m: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub elevation_m: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub albedo: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Clone, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct MountSpec {
+    pub offset_m: [f64; 2],
+    pub yaw_deg: f64,
+    pub pitch_deg: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoseSpec {
+    pub position: [f64; 3],
+    pub look_at: [f64; 3],
+    /// World up used to level the camera (default +z).
+    #[serde(default)]
+    pub up: Option<[f64; 3]>,
+    #[serde(default)]
+    pub time_s: Option<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrajectorySpec {
+    #[serde(default)]
+    pub route: Option<Spanned<Vec<Spanned<String>>>>,
+    #[serde(default)]
+    pub speed_mps: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub fps: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub start_m: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub end_m: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub mount: MountSpec,
+    #[serde(default)]
+    pub poses: Option<Spanned<Vec<PoseSpec>>>,
+}
+
+/// A scene file read from disk, with its text for error lines.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    pub path: PathBuf,
+    pub text: String,
+    pub file: SceneFile,
+}
+
+impl Scene {
+    /// Reads and parses a scene file (syntax and schema; the network is
+    /// checked by [`crate::network::Network::build`]).
+    pub fn load(path: &Path) -> Result<Scene> {
+        let text = std::fs::read_to_string(path).map_err(|e| SimError::Io {
+            path: path.to_path_buf(),
+            source: e,
+        })?;
+        Scene::parse(&text, path)
+    }
+
+    pub fn parse(text: &str, path: &Path) -> Result<Scene> {
+        let file: SceneFile = toml::from_str(text).map_err(|e| SimError::Input {
+            path: path.to_path_buf(),
+            line: e.span().map(|s| line_of(text, s.start)),
+            message: e.message().trim().to_string(),
+        })?;
+        let scene = Scene {
+            path: path.to_path_buf(),
+            text: text.to_string(),
+            file,
+        };
+        if scene.file.format.get_ref() != FORMAT {
+            return Err(scene.err(
+                scene.file.format.span(),
+                format!("format = {:?}: expected \"{FORMAT}\"", scene.file.format.get_ref()),
+            ));
+        }
+        if *scene.file.version.get_ref() > VERSION || *scene.file.version.get_ref() == 0 {
+            return Err(scene.err(
+                scene.file.version.span(),
+                format!(
+                    "version = {}: this build reads scene version {VERSION}",
+                    scene.file.version.get_ref()
+                ),
+            ));
+        }
+        Ok(scene)
+    }
+
+    /// An input error at byte span `span` of the file.
+    pub fn err(&self, span: std::ops::Range<usize>, message: String) -> SimError {
+        SimError::Input {
+            path: self.path.clone(),
+            line: if span.end == 0 { None } else { Some(line_of(&self.text, span.start)) },
+            message,
+        }
+    }
+
+    /// File name for `dataset.json`.
+    pub fn file_name(&self) -> String {
+        self.path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default()
+    }
+}

@@ -1,0 +1,259 @@
+//! Camera trajectories: a route through the network (the camera follows the
+//! pipe axis, along the arc through bends and along a fillet of one pipe
+//! radius where the route turns at a junction) at constant speed and frame
+//! rate, or an explicit list of poses.
+//!
+//! The camera frame is carried along the path by parallel transport (on a
+//! circular arc: rotation about the arc's normal), starting level: x right,
+//! y down (world -z where the pipe is not vertical), z forward. The mount
+//! (offset from the axis, yaw, pitch) is applied on top.
+
+use crate::error::Result;
+use crate::network::{Network, NodeKind, STRAIGHT_TOLERANCE_DEG};
+use crate::scene::Scene;
+use glam::{DMat3, DQuat, DVec3};
+
+#[derive(Debug, Clone)]
+pub enum Piece {
+    Line { start: DVec3, dir: DVec3, len: f64 },
+    Arc { centre: DVec3, e1: DVec3, e2: DVec3, normal: DVec3, radius: f64, angle: f64 },
+}
+
+impl Piece {
+    pub fn len(&self) -> f64 {
+        match self {
+            Piece::Line { len, .. } => *len,
+            Piece::Arc { radius, angle, .. } => radius * angle,
+        }
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() <= 0.0
+    }
+    /// Point and the rotation carried from the piece start, at arc length `s`.
+    fn at(&self, s: f64) -> (DVec3, DQuat) {
+        match self {
+            Piece::Line { start, dir, .. } => (*start + *dir * s, DQuat::IDENTITY),
+            Piece::Arc { centre, e1, e2, normal, radius, .. } => {
+                let phi = s / radius;
+                (*centre + *radius * (phi.cos() * *e1 + phi.sin() * *e2), DQuat::from_axis_angle(*normal, phi))
+            }
+        }
+    }
+}
+
+/// Where a pose is in the network: the run it is in and the node ahead.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Place {
+    pub run: usize,
+    /// The node at the end of `run` in the direction of travel.
+    pub ahead: usize,
+}
+
+/// One camera pose of the trajectory.
+#[derive(Debug, Clone, Copy)]
+pub struct CameraPose {
+    pub time_s: f64,
+    pub position: DVec3,
+    /// Camera-to-world rotation.
+    pub rotation: DQuat,
+    pub place: Place,
+}
+
+impl CameraPose {
+    pub fn forward(&self) -> DVec3 {
+        self.rotation * DVec3::Z
+    }
+}
+
+/// The camera's path: pieces with the run each lies in.
+#[derive(Debug, Clone)]
+pub struct RoutePath {
+    pub pieces: Vec<(Piece, Place)>,
+    /// Frame at the start of each piece (camera-to-world, before the mount).
+    starts: Vec<DQuat>,
+    pub total: f64,
+}
+
+fn level_frame(forward: DVec3) -> DQuat {
+    let mut right = forward.cross(DVec3::Z);
+    if right.length() < 1e-6 {
+        right = forward.cross(DVec3::X);
+    }
+    let right = right.normalize();
+    let down = forward.cross(right);
+    DQuat::from_mat3(&DMat3::from_cols(right, down, forward)).normalize()
+}
+
+impl RoutePath {
+    /// Builds the path of a route (already checked to name known nodes).
+    pub fn build(net: &Network, route: &[usize], mut err: impl FnMut(usize, String) -> crate::SimError) -> Result<RoutePath> {
+        let mut legs = Vec::new();
+        for (i, w) in route.windows(2).enumerate() {
+            let run = net.run_between(w[0], w[1]).ok_or_else(|| {
+                err(i + 1, format!("route is not connected: no pipe joins {:?} and {:?}", net.nodes[w[0]].id, net.nodes[w[1]].id))
+            })?;
+            if i > 0 && legs.last().map(|&(r, _)| r) == Some(run) {
+                return Err(err(i + 1, format!("route turns back along pipe {:?} at {:?}", net.runs[run].id, net.nodes[w[0]].id)));
+            }
+            legs.push((run, net.runs[run].dir_from(w[0])));
+        }
+        // Trim at each route node and the joint piece there.
+        let n = route.len();
+        let mut trim = vec![0.0; n];
+        let mut joints: Vec<Option<Piece>> = vec![None; n];
+        for k in 0..n {
+            let node = &net.nodes[route[k]];
+            if let NodeKind::Bend(b) = &node.kind {
+                trim[k] = b.tangent;
+            }
+            if k == 0 || k == n - 1 {
+                continue;
+            }
+            let (d_in, d_out) = (legs[k - 1].1, legs[k].1);
+            let angle = d_in.dot(d_out).clamp(-1.0, 1.0).acos();
+            let radius = match &node.kind {
+                NodeKind::Bend(b) => b.major,
+                NodeKind::Junction(_) if angle.to_degrees() > STRAIGHT_TOLERANCE_DEG => net.runs[legs[k - 1].0].radius,
+                _ => continue,
+            };
+            let t = radius * (angle / 2.0).tan();
+            trim[k] = t;
+            let normal = d_in.cross(d_out).normalize();
+            let turn = normal.cross(d_in).normalize();
+            let start = node.position - d_in * t;
+            joints[k] = Some(Piece::Arc { centre: start + turn * radius, e1: -turn, e2: d_in, normal, radius, angle });
+        }
+        let mut pieces = Vec::new();
+        for (i, &(run, dir)) in legs.iter().enumerate() {
+            let place = Place { run, ahead: route[i + 1] };
+            let len = net.runs[run].length - trim[i] - trim[i + 1];
+            if len < -1e-9 {
+                return Err(err(i + 1, format!("pipe {:?} is too short for the turns at both its ends", net.runs[run].id)));
+            }
+            pieces.push((Piece::Line { start: net.nodes[route[i]].position + dir * trim[i], dir, len: len.max(0.0) }, place));
+            if let Some(j) = joints[i + 1].take() {
+                let next = legs[i + 1].0;
+                pieces.push((j, Place { run: next, ahead: route[i + 2] }));
+            }
+        }
+        let first_dir = legs[0].1;
+        let mut starts = Vec::with_capacity(pieces.len());
+        let mut q = level_frame(first_dir);
+        for (p, _) in &pieces {
+            starts.push(q);
+            let (_, dq) = p.at(p.len());
+            q = (dq * q).normalize();
+        }
+        let total = pieces.iter().map(|(p, _)| p.len()).sum();
+        Ok(RoutePath { pieces, starts, total })
+    }
+
+    /// Position, rotation (before the mount) and place at arc length `s`.
+    pub fn at(&self, s: f64) -> (DVec3, DQuat, Place) {
+        let mut rem = s.clamp(0.0, self.total);
+        for (i, (p, place)) in self.pieces.iter().enumerate() {
+            if rem <= p.len() || i + 1 == self.pieces.len() {
+                let (pos, dq) = p.at(rem.min(p.len()));
+                return (pos, (dq * self.starts[i]).normalize(), *place);
+            }
+            rem -= p.len();
+        }
+        unreachable!("a route path has at least one piece")
+    }
+}
+
+/// All poses of a scene's trajectory.
+pub fn poses(scene: &Scene, net: &Network) -> Result<Vec<CameraPose>> {
+    let t = scene.file.trajectory.get_ref();
+    let tspan = scene.file.trajectory.span();
+    let mount = &t.mount;
+    let mount_rot = DQuat::from_rotation_y(mount.yaw_deg.to_radians()) * DQuat::from_rotation_x(mount.pitch_deg.to_radians());
+    let fps = match &t.fps {
+        Some(f) if !(f.get_ref().is_finite() && *f.get_ref() > 0.0) => {
+            return Err(scene.err(f.span(), format!("trajectory.fps = {}: must be a positive frame rate", f.get_ref())));
+        }
+        Some(f) => *f.get_ref(),
+        None => 10.0,
+    };
+    if let Some(poses) = &t.poses {
+        if t.route.is_some() {
+            return Err(scene.err(poses.span(), "trajectory: give either `route` or `poses`, not both".into()));
+        }
+        let mut out = Vec::new();
+        for (i, p) in poses.get_ref().iter().enumerate() {
+            let pos = DVec3::from_array(p.position);
+            let fwd = DVec3::from_array(p.look_at) - pos;
+            if fwd.length() < 1e-9 {
+                return Err(scene.err(poses.span(), format!("trajectory.poses[{i}]: look_at equals position")));
+            }
+            let base = match p.up {
+                Some(up) => {
+                    let fwd = fwd.normalize();
+                    let right = fwd.cross(DVec3::from_array(up)).normalize();
+                    DQuat::from_mat3(&DMat3::from_cols(right, fwd.cross(right), fwd))
+                }
+                None => level_frame(fwd.normalize()),
+            };
+            let place = locate(net, pos, fwd).ok_or_else(|| scene.err(poses.span(), format!("trajectory.poses[{i}]: position {:?} is not inside any pipe", p.position)))?;
+            out.push(CameraPose { time_s: p.time_s.unwrap_or(i as f64 / fps), position: pos, rotation: (base * mount_rot).normalize(), place });
+        }
+        return Ok(out);
+    }
+    let route = t.route.as_ref().ok_or_else(|| scene.err(tspan.clone(), "trajectory needs a `route` (list of node ids) or `poses`".into()))?;
+    let ids = route.get_ref();
+    if ids.len() < 2 {
+        return Err(scene.err(route.span(), "trajectory.route needs at least two node ids".into()));
+    }
+    let mut nodes = Vec::new();
+    for id in ids {
+        nodes.push(*net.node_index.get(id.get_ref()).ok_or_else(|| scene.err(id.span(), format!("trajectory.route: {:?} is not a node id", id.get_ref())))?);
+    }
+    let path = RoutePath::build(net, &nodes, |i, m| scene.err(ids[i].span(), format!("trajectory.route: {m}")))?;
+    let speed = match &t.speed_mps {
+        Some(v) if !(v.get_ref().is_finite() && *v.get_ref() > 0.0) => {
+            return Err(scene.err(v.span(), format!("trajectory.speed_mps = {}: must be a positive speed", v.get_ref())));
+        }
+        Some(v) => *v.get_ref(),
+        None => 0.3,
+    };
+    let start = t.start_m.as_ref().map(|s| *s.get_ref()).unwrap_or(0.0);
+    let end = t.end_m.as_ref().map(|s| *s.get_ref()).unwrap_or(path.total);
+    if !(0.0..=path.total + 1e-9).contains(&start) {
+        let span = t.start_m.as_ref().map(|s| s.span()).unwrap_or(tspan);
+        return Err(scene.err(span, format!("trajectory.start_m = {start}: must lie on the route, 0..{:.3} m", path.total)));
+    }
+    if !(start..=path.total + 1e-9).contains(&end) {
+        let span = t.end_m.as_ref().map(|s| s.span()).unwrap_or(tspan);
+        return Err(scene.err(span, format!("trajectory.end_m = {end}: must lie between start_m = {start} and the route's end, {:.3} m", path.total)));
+    }
+    let step = speed / fps;
+    let count = ((end - start) / step + 1e-9).floor() as usize + 1;
+    let off = DVec3::new(mount.offset_m[0], mount.offset_m[1], 0.0);
+    Ok((0..count)
+        .map(|i| {
+            let (pos, rot, place) = path.at(start + i as f64 * step);
+            CameraPose { time_s: i as f64 / fps, position: pos + rot * off, rotation: (rot * mount_rot).normalize(), place }
+        })
+        .collect())
+}
+
+/// The run whose interior contains `p` (nearest axis), and the node ahead
+/// when looking along `fwd`.
+pub fn locate(net: &Network, p: DVec3, fwd: DVec3) -> Option<Place> {
+    let mut best: Option<(f64, usize)> = None;
+    for (ri, r) in net.runs.iter().enumerate() {
+        let a = net.nodes[r.from].position;
+        let s = (p - a).dot(r.dir);
+        if s < -1e-9 || s > r.length + 1e-9 {
+            continue;
+        }
+        let d = (p - a - r.dir * s).length();
+        if d < r.radius && best.is_none_or(|(bd, _)| d < bd) {
+            best = Some((d, ri));
+        }
+    }
+    best.map(|(_, run)| {
+        let r = &net.runs[run];
+        Place { run, ahead: if fwd.dot(r.dir) >= 0.0 { r.to } else { r.from } }
+    })
+}
