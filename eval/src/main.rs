@@ -1,1 +1,135 @@
-fn main() {}
+//! `tofpipe`: render pipe-network scenes into ToF datasets, export meshes,
+//! run the demo and the benchmarks.
+
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use tofpipe_sim::output::{RenderOptions, render_dataset};
+
+mod bench;
+
+#[derive(Parser)]
+#[command(name = "tofpipe", version, about = "Time-of-flight camera simulator and evaluator for pipe-inspecting robots")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render a scene into a dataset folder (frames as EXR, dataset.json, PNG previews).
+    Render {
+        /// Scene file (TOML).
+        #[arg(long)]
+        scene: PathBuf,
+        /// Output dataset folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Camera profile: a built-in name (ideal) or a .toml file.
+        #[arg(long, default_value = "ideal")]
+        camera: String,
+        /// Render the first N frames; for a single-pose scene, N frames of that pose.
+        #[arg(long)]
+        frames: Option<usize>,
+        /// Seed of every random draw (default: the scene's `seed`).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Override a profile value, e.g. --set sensor.subpixel.n=3 (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Do not write PNG previews.
+        #[arg(long)]
+        no_preview: bool,
+    },
+    /// Render network.toml (seed 000 Figure 6) into out/demo/ and print what was written.
+    Demo {
+        #[arg(long, default_value = "out/demo")]
+        out: PathBuf,
+        #[arg(long, default_value = "ideal")]
+        camera: String,
+    },
+    /// Write the scene's geometry as a triangle mesh (binary little-endian PLY).
+    Mesh {
+        #[arg(long)]
+        scene: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        /// Segments around each pipe's circumference.
+        #[arg(long, default_value_t = 256)]
+        segments: usize,
+    },
+    /// Measure rendering speed (frames and rays per second, no file writing).
+    Bench {
+        /// Scenes to measure (default: scenes/straight.toml and scenes/network.toml).
+        #[arg(long)]
+        scene: Vec<PathBuf>,
+        #[arg(long, default_value = "ideal")]
+        camera: String,
+        /// Seconds to measure each scene for.
+        #[arg(long, default_value_t = 3.0)]
+        seconds: f64,
+    },
+}
+
+fn progress_bar(len: usize, what: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len as u64);
+    bar.set_style(ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} frames, {per_sec}, eta {eta}").unwrap_or_else(|_| ProgressStyle::default_bar()).progress_chars("=> "));
+    bar.set_message(what.to_string());
+    bar
+}
+
+fn render(opts: &RenderOptions) -> Result<String, String> {
+    let bar = progress_bar(0, "render");
+    let t0 = std::time::Instant::now();
+    let summary = render_dataset(opts, &|done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    })
+    .map_err(|e| e.to_string())?;
+    bar.finish_and_clear();
+    Ok(format!(
+        "wrote {} frames (seed {}) to {} ({:.1} MB) in {:.2} s:\n  {}/dataset.json\n  {}/frames/000000.exr ..\n  {}/preview/000000_range.png, _amplitude.png ..",
+        summary.frames,
+        summary.seed,
+        summary.out.display(),
+        summary.bytes as f64 / 1e6,
+        t0.elapsed().as_secs_f64(),
+        summary.out.display(),
+        summary.out.display(),
+        summary.out.display()
+    ))
+}
+
+fn run(cli: Cli) -> Result<String, String> {
+    match cli.command {
+        Command::Render { scene, out, camera, frames, seed, sets, no_preview } => render(&RenderOptions { scene, out, camera, sets, frames, seed, previews: !no_preview }),
+        Command::Demo { out, camera } => {
+            let scene = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes/network.toml");
+            let scene = if scene.exists() { scene } else { PathBuf::from("scenes/network.toml") };
+            render(&RenderOptions { scene, out, camera, sets: Vec::new(), frames: None, seed: None, previews: true })
+        }
+        Command::Mesh { scene, out, segments } => {
+            let s = tofpipe_sim::scene::Scene::load(&scene).map_err(|e| e.to_string())?;
+            let net = tofpipe_sim::network::Network::build(&s).map_err(|e| e.to_string())?;
+            let mesh = tofpipe_sim::mesh::tessellate(&net, segments).map_err(|e| e.to_string())?;
+            mesh.write_ply(&out).map_err(|e| e.to_string())?;
+            Ok(format!("wrote {} triangles ({} segments, sagitta {:.1} um) to {}", mesh.triangles.len(), segments, mesh.sagitta_m * 1e6, out.display()))
+        }
+        Command::Bench { scene, camera, seconds } => bench::run(&scene, &camera, seconds),
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(msg) => {
+            println!("{msg}");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

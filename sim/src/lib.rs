@@ -13,11 +13,15 @@
 //! * [`truth`]: per-frame truth (landmarks, obstacles, pipe axis).
 //! * [`mesh`]: the same geometry as a triangle mesh (PLY).
 //! * [`profile`]: camera profiles.
+//! * [`output`]: a whole render into a dataset folder, atomically.
+//! * [`preview`]: colour-mapped PNG previews.
 
 pub mod error;
 pub mod geometry;
 pub mod mesh;
 pub mod network;
+pub mod output;
+pub mod preview;
 pub mod profile;
 pub mod quartic;
 pub mod render;

@@ -1,1 +1,195 @@
-//! Triangle-mesh export (PLY) of the analytic geometry.
+//! The analytic geometry as a triangle mesh, for viewing and for renderers
+//! that take meshes (the Mitsuba cross-check).
+//!
+//! Tessellation: `segments` vertices around each pipe's circumference, on the
+//! exact surface, so the polygon is inscribed and its flat facets lie inside
+//! the true wall by at most the sagitta `r (1 - cos(pi / segments))` (15 um
+//! for r = 0.20 m and 256 segments). Cylinders get rings every four
+//! circumferential steps; torus sections a ring every `2 pi / segments` of
+//! bend angle. Triangles whose centroid lies inside another pipe's interior
+//! are dropped, which cuts junction openings to within one facet. Every
+//! triangle faces into the free space (pipe walls and end caps inwards,
+//! obstacles outwards), as one-sided renderers need.
+
+use crate::error::{Result, SimError};
+use crate::geometry::{Owner, Primitive, SceneGeometry, Shape};
+use crate::network::Network;
+use glam::DVec3;
+use std::io::Write;
+use std::path::Path;
+
+/// A triangle soup with one albedo and owner per triangle.
+#[derive(Debug, Clone, Default)]
+pub struct Mesh {
+    pub vertices: Vec<DVec3>,
+    pub triangles: Vec<[u32; 3]>,
+    pub albedo: Vec<f64>,
+    pub owner: Vec<Owner>,
+    /// Largest distance between a facet and the true surface (m).
+    pub sagitta_m: f64,
+}
+
+impl Mesh {
+    fn tri(&mut self, a: DVec3, b: DVec3, c: DVec3, albedo: f64, owner: Owner) {
+        let i = self.vertices.len() as u32;
+        self.vertices.extend([a, b, c]);
+        self.triangles.push([i, i + 1, i + 2]);
+        self.albedo.push(albedo);
+        self.owner.push(owner);
+    }
+
+    /// Adds a quad (a, b, c, d in order) as two triangles whose normal is
+    /// `(b - a) x (d - a)`, flipped to face `towards` where given.
+    fn quad(&mut self, q: [DVec3; 4], facing: DVec3, albedo: f64, owner: Owner) {
+        let n = (q[1] - q[0]).cross(q[3] - q[0]);
+        let q = if n.dot(facing) < 0.0 { [q[0], q[3], q[2], q[1]] } else { q };
+        self.tri(q[0], q[1], q[2], albedo, owner);
+        self.tri(q[0], q[2], q[3], albedo, owner);
+    }
+
+    /// Writes a binary little-endian PLY (float x, y, z; uchar/int faces),
+    /// atomically. Only triangles with `keep(i)` are written.
+    pub fn write_ply_filtered(&self, path: &Path, keep: impl Fn(usize) -> bool) -> Result<()> {
+        let tris: Vec<usize> = (0..self.triangles.len()).filter(|&i| keep(i)).collect();
+        let mut buf = Vec::with_capacity(64 + tris.len() * (36 + 13));
+        write!(buf, "ply\nformat binary_little_endian 1.0\ncomment tofpipe mesh, metres, world frame (z up)\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nelement face {}\nproperty list uchar int vertex_indices\nend_header\n", tris.len() * 3, tris.len()).map_err(|e| SimError::Io { path: path.to_path_buf(), source: e })?;
+        for &t in &tris {
+            for &v in &self.triangles[t] {
+                for c in self.vertices[v as usize].to_array() {
+                    buf.extend_from_slice(&(c as f32).to_le_bytes());
+                }
+            }
+        }
+        for k in 0..tris.len() as i32 {
+            buf.push(3);
+            for j in 0..3 {
+                buf.extend_from_slice(&(3 * k + j).to_le_bytes());
+            }
+        }
+        tofpipe_core::fsutil::write_atomic(path, &buf)?;
+        Ok(())
+    }
+
+    pub fn write_ply(&self, path: &Path) -> Result<()> {
+        self.write_ply_filtered(path, |_| true)
+    }
+
+    /// The mesh as BVH primitives are not needed: renderers that trace the
+    /// mesh build their own triangle BVH from `vertices`/`triangles`.
+    pub fn triangle(&self, i: usize) -> [DVec3; 3] {
+        let t = self.triangles[i];
+        [self.vertices[t[0] as usize], self.vertices[t[1] as usize], self.vertices[t[2] as usize]]
+    }
+}
+
+/// Tessellates the network's geometry.
+pub fn tessellate(net: &Network, segments: usize) -> Result<Mesh> {
+    if !(8..=4096).contains(&segments) {
+        return Err(SimError::Render(format!("--segments {segments}: must be 8..=4096")));
+    }
+    let geom = SceneGeometry::from_network(net);
+    let mut mesh = Mesh::default();
+    let dpsi = std::f64::consts::TAU / segments as f64;
+    let mut max_r: f64 = 0.0;
+    for (pi, p) in geom.prims.iter().enumerate() {
+        let start = mesh.triangles.len();
+        match &p.shape {
+            Shape::Cylinder { a, u, len, r } => {
+                max_r = max_r.max(*r);
+                let e1 = u.any_orthonormal_vector();
+                let e2 = u.cross(e1);
+                let rings = ((len / (4.0 * r * dpsi)).ceil() as usize).max(1);
+                let at = |i: usize, j: usize| {
+                    let s = len * i as f64 / rings as f64;
+                    let psi = dpsi * j as f64;
+                    *a + *u * s + (e1 * psi.cos() + e2 * psi.sin()) * *r
+                };
+                for i in 0..rings {
+                    for j in 0..segments {
+                        let q = [at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1)];
+                        let mid = (q[0] + q[2]) * 0.5;
+                        let axis_pt = *a + *u * (mid - *a).dot(*u);
+                        mesh.quad(q, axis_pt - mid, p.albedo, p.owner);
+                    }
+                }
+            }
+            Shape::Torus { c, n, e1, e2, major, minor, angle } => {
+                max_r = max_r.max(*minor);
+                let steps = ((angle / dpsi).ceil() as usize).max(1);
+                let at = |i: usize, j: usize| {
+                    let phi = angle * i as f64 / steps as f64;
+                    let radial = *e1 * phi.cos() + *e2 * phi.sin();
+                    let psi = dpsi * j as f64;
+                    *c + radial * *major + (radial * psi.cos() + *n * psi.sin()) * *minor
+                };
+                for i in 0..steps {
+                    for j in 0..segments {
+                        let q = [at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1)];
+                        let mid = (q[0] + q[2]) * 0.5;
+                        let radial = {
+                            let v = mid - *c;
+                            (v - *n * v.dot(*n)).normalize()
+                        };
+                        mesh.quad(q, *c + radial * *major - mid, p.albedo, p.owner);
+                    }
+                }
+            }
+            Shape::Disk { c, n, r } => {
+                let e1 = n.any_orthonormal_vector();
+                let e2 = n.cross(e1);
+                let facing = match p.owner {
+                    Owner::Cap(_) => -*n, // end caps face back into their run
+                    _ => *n,
+                };
+                for j in 0..segments {
+                    let (p0, p1) = (dpsi * j as f64, dpsi * (j + 1) as f64);
+                    let a = *c + (e1 * p0.cos() + e2 * p0.sin()) * *r;
+                    let b = *c + (e1 * p1.cos() + e2 * p1.sin()) * *r;
+                    let (a, b) = if (a - *c).cross(b - *c).dot(facing) < 0.0 { (b, a) } else { (a, b) };
+                    mesh.tri(*c, a, b, p.albedo, p.owner);
+                }
+            }
+            Shape::Box { c, axes, half } => {
+                for k in 0..3 {
+                    for s in [-1.0, 1.0] {
+                        let n = axes[k] * s;
+                        let (u, v) = (axes[(k + 1) % 3] * half[(k + 1) % 3], axes[(k + 2) % 3] * half[(k + 2) % 3]);
+                        let f = *c + n * half[k];
+                        mesh.quad([f - u - v, f + u - v, f + u + v, f - u + v], n, p.albedo, p.owner);
+                    }
+                }
+            }
+        }
+        clip(&geom, pi, p, &mut mesh, start);
+    }
+    mesh.sagitta_m = max_r * (1.0 - (dpsi / 2.0).cos());
+    Ok(mesh)
+}
+
+/// Drops triangles of primitive `p` (added from `start` on) whose centroid
+/// lies inside another pipe's interior.
+fn clip(geom: &SceneGeometry, _pi: usize, p: &Primitive, mesh: &mut Mesh, start: usize) {
+    if p.clip.is_empty() {
+        return;
+    }
+    let mut keep = Vec::new();
+    for t in start..mesh.triangles.len() {
+        let [a, b, c] = mesh.triangle(t);
+        let centroid = (a + b + c) / 3.0;
+        // Push the centroid out onto the true surface direction-agnostically:
+        // an inscribed facet's centroid lies inside its own pipe, never inside
+        // a neighbour's unless the true surface point is too (to one facet).
+        if !p.clip.iter().any(|&j| geom.prims[j as usize].contains(centroid)) {
+            keep.push(t);
+        }
+    }
+    let tris: Vec<[u32; 3]> = keep.iter().map(|&t| mesh.triangles[t]).collect();
+    let alb: Vec<f64> = keep.iter().map(|&t| mesh.albedo[t]).collect();
+    let own: Vec<Owner> = keep.iter().map(|&t| mesh.owner[t]).collect();
+    mesh.triangles.truncate(start);
+    mesh.albedo.truncate(start);
+    mesh.owner.truncate(start);
+    mesh.triangles.extend(tris);
+    mesh.albedo.extend(alb);
+    mesh.owner.extend(own);
+}

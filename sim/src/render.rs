@@ -132,10 +132,11 @@ impl Renderer {
                 for col in 0..w {
                     let p = row * w + col;
                     let (mut sre, mut sim, mut sdc) = (0.0, 0.0, 0.0);
+                    let mut centre_hit = None;
                     for k in 0..n2 {
-                        let dcam = self.rays[p * n2 + k];
-                        let d = rot * dcam;
-                        if let Some(hit) = self.geom.trace(o, d, NEAR_CLIP_M, f64::INFINITY) {
+                        let d = rot * self.rays[p * n2 + k];
+                        let hit = self.geom.trace(o, d, NEAR_CLIP_M, f64::INFINITY);
+                        if let Some(hit) = hit {
                             let cos = hit.normal.dot(-d).max(0.0);
                             let a = self.geom.prims[hit.prim].albedo * i0 * cos / (hit.t * hit.t);
                             let phi = sensor::phase_of_path(2.0 * hit.t, f);
@@ -143,14 +144,17 @@ impl Renderer {
                             sim -= a * phi.sin();
                             sdc += a;
                         }
+                        if n2 == 1 {
+                            centre_hit = hit;
+                        }
                     }
                     let inv_n = 1.0 / n2 as f64;
                     re[col] = sre * inv_n;
                     im[col] = sim * inv_n;
                     dc[col] = sdc * inv_n;
                     let dcam = self.centre_rays[p];
-                    let hit = if n2 == 1 { None } else { self.geom.trace(o, rot * dcam, NEAR_CLIP_M, f64::INFINITY) };
-                    let hit = if n2 == 1 { self.geom.trace(o, rot * dcam, NEAR_CLIP_M, f64::INFINITY) } else { hit };
+                    // With sub-pixel rays the truth is that of the pixel centre.
+                    let hit = if n2 == 1 { centre_hit } else { self.geom.trace(o, rot * dcam, NEAR_CLIP_M, f64::INFINITY) };
                     match hit {
                         Some(hit) => {
                             tr[col] = hit.t as f32;

@@ -1,0 +1,171 @@
+//! A whole render into a dataset folder (layout in
+//! [`tofpipe_core::dataset`]).
+//!
+//! Nothing is written before the scene, profile and trajectory have been
+//! validated, so bad input leaves no folder behind. Frames are written into
+//! a temporary sibling folder `DIR.partial-<pid>` that is renamed to `DIR`
+//! only once `dataset.json` is in it: an interrupted render never leaves a
+//! folder that looks like a dataset. An existing `DIR` is replaced only if it
+//! is a tofpipe dataset or empty.
+
+use crate::error::{Result, SimError};
+use crate::profile::CameraProfile;
+use crate::render::Renderer;
+use crate::scene::Scene;
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use tofpipe_core::dataset::{self, CameraInfo, DatasetMeta, FrameMeta, Pose};
+use tofpipe_core::frame::Label;
+use tofpipe_core::fsutil::write_json_atomic;
+
+/// What to render.
+#[derive(Debug, Clone)]
+pub struct RenderOptions {
+    pub scene: PathBuf,
+    pub out: PathBuf,
+    /// Built-in profile name or profile file.
+    pub camera: String,
+    /// `--set key=value` overrides of the profile.
+    pub sets: Vec<String>,
+    /// Render the first N frames (a single-pose scene: N frames of its pose).
+    pub frames: Option<usize>,
+    /// Seed; default: the scene's.
+    pub seed: Option<u64>,
+    /// Write PNG previews.
+    pub previews: bool,
+}
+
+/// What was written.
+#[derive(Debug, Clone)]
+pub struct RenderSummary {
+    pub out: PathBuf,
+    pub frames: usize,
+    pub seed: u64,
+    pub bytes: u64,
+}
+
+fn io_err(path: &Path, e: std::io::Error) -> SimError {
+    SimError::Io { path: path.to_path_buf(), source: e }
+}
+
+/// Renders a scene into a dataset folder. `progress` is called with the
+/// number of frames done so far (from worker threads).
+pub fn render_dataset(opts: &RenderOptions, progress: &(dyn Fn(usize, usize) + Sync)) -> Result<RenderSummary> {
+    let scene = Scene::load(&opts.scene)?;
+    let profile = CameraProfile::load(&opts.camera, &opts.sets)?;
+    let renderer = Renderer::new(&scene, profile)?;
+    let seed = opts.seed.unwrap_or(scene.file.seed);
+    let count = match opts.frames {
+        Some(0) => return Err(SimError::Render("--frames 0: nothing to render; give at least 1".into())),
+        Some(n) if renderer.len() > 1 && n > renderer.len() => {
+            return Err(SimError::Render(format!("--frames {n}: the trajectory of {} has only {} frames", opts.scene.display(), renderer.len())));
+        }
+        Some(n) => n,
+        None => renderer.len(),
+    };
+    // Where to write.
+    let out = &opts.out;
+    if out.exists() {
+        let is_dataset = out.join("dataset.json").exists();
+        let empty = out.read_dir().map(|mut d| d.next().is_none()).unwrap_or(false);
+        if !(is_dataset || empty) {
+            return Err(SimError::Render(format!("{} exists and is not a tofpipe dataset; choose another --out or remove it", out.display())));
+        }
+    }
+    let parent = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    std::fs::create_dir_all(parent).map_err(|e| io_err(parent, e))?;
+    let name = out.file_name().ok_or_else(|| SimError::Render(format!("--out {}: not a folder name", out.display())))?;
+    let tmp = parent.join(format!("{}.partial-{}", name.to_string_lossy(), std::process::id()));
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp).map_err(|e| io_err(&tmp, e))?;
+    }
+    let result = write_into(&renderer, &scene, opts, seed, count, &tmp, progress);
+    match result {
+        Ok(meta) => {
+            if out.exists() {
+                std::fs::remove_dir_all(out).map_err(|e| io_err(out, e))?;
+            }
+            std::fs::rename(&tmp, out).map_err(|e| io_err(out, e))?;
+            let bytes = dir_size(out);
+            Ok(RenderSummary { out: out.clone(), frames: meta.frames.len(), seed, bytes })
+        }
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&tmp);
+            Err(e)
+        }
+    }
+}
+
+fn dir_size(p: &Path) -> u64 {
+    let mut total = 0;
+    if let Ok(rd) = std::fs::read_dir(p) {
+        for e in rd.flatten() {
+            let path = e.path();
+            total += if path.is_dir() { dir_size(&path) } else { e.metadata().map(|m| m.len()).unwrap_or(0) };
+        }
+    }
+    total
+}
+
+fn write_into(renderer: &Renderer, scene: &Scene, opts: &RenderOptions, seed: u64, count: usize, dir: &Path, progress: &(dyn Fn(usize, usize) + Sync)) -> Result<DatasetMeta> {
+    let frames_dir = dir.join("frames");
+    let preview_dir = dir.join("preview");
+    std::fs::create_dir_all(&frames_dir).map_err(|e| io_err(&frames_dir, e))?;
+    if opts.previews {
+        std::fs::create_dir_all(&preview_dir).map_err(|e| io_err(&preview_dir, e))?;
+    }
+    let done = AtomicUsize::new(0);
+    let metas: Vec<Result<(FrameMeta, Vec<String>)>> = (0..count)
+        .into_par_iter()
+        .map(|i| {
+            let r = renderer.render(i, seed)?;
+            let file = format!("frames/{i:06}.exr");
+            r.frame.write_exr(&dir.join(&file))?;
+            if opts.previews {
+                let (w, h) = (r.frame.width, r.frame.height);
+                crate::preview::write_range(&preview_dir.join(format!("{i:06}_range.png")), w, h, r.frame.channel("range")?)?;
+                crate::preview::write_amplitude(&preview_dir.join(format!("{i:06}_amplitude.png")), w, h, r.frame.channel("amplitude")?)?;
+            }
+            let n = done.fetch_add(1, Ordering::Relaxed) + 1;
+            progress(n, count);
+            let channels = r.frame.channel_names().map(String::from).collect();
+            Ok((FrameMeta { index: i, time_s: r.pose.time_s, file, pose: Pose::from_glam(r.pose.position, r.pose.rotation), truth: r.truth }, channels))
+        })
+        .collect();
+    let mut frames = Vec::with_capacity(count);
+    let mut channels = Vec::new();
+    for m in metas {
+        let (fm, ch) = m?;
+        frames.push(fm);
+        channels = ch;
+    }
+    let p = &renderer.profile;
+    let cam = renderer.camera.clone();
+    let meta = DatasetMeta {
+        format: dataset::FORMAT.to_string(),
+        version: dataset::VERSION,
+        scene: scene.file_name(),
+        seed,
+        generator: format!("tofpipe {}", env!("CARGO_PKG_VERSION")),
+        camera: CameraInfo {
+            profile: p.name.clone(),
+            width: cam.width,
+            height: cam.height,
+            fx: cam.fx,
+            fy: cam.fy,
+            cx: cam.cx,
+            cy: cam.cy,
+            distortion: cam.distortion,
+            modulation_hz: p.modulation_hz,
+            ambiguity_range_m: p.ambiguity_range_m(),
+            electrons_per_count: None,
+            effective_profile: Some(p.to_json()),
+        },
+        channels,
+        labels: Label::ALL.iter().map(|l| (serde_json::to_value(l).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default(), *l as u8)).collect(),
+        frames,
+    };
+    write_json_atomic(&dir.join("dataset.json"), &meta)?;
+    Ok(meta)
+}

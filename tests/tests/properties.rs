@@ -1,0 +1,56 @@
+//! Seeded random properties of the renderer.
+
+mod common;
+use common::*;
+use rand::{Rng, SeedableRng};
+use tofpipe_core::frame::channels as ch;
+
+/// Random straight pipes (direction, diameter, length) with random camera
+/// poses inside them: every hit lies on the pipe wall (distance from the
+/// axis = r) or on the closed end plane, within 1e-5 m.
+#[test]
+fn hits_lie_on_the_surface_of_random_straight_pipes() {
+    for seed in 0..40u64 {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+        let dir = glam::DVec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-0.5..0.5)).normalize();
+        let start = glam::DVec3::new(rng.random_range(-5.0..5.0), rng.random_range(-5.0..5.0), rng.random_range(-2.0..2.0));
+        let diameter = rng.random_range(0.1..1.2);
+        let r = diameter / 2.0;
+        let len = rng.random_range(1.0..8.0);
+        let end = start + dir * len;
+        // Camera inside: along the axis, off it by up to 0.8 r, looking
+        // roughly forwards.
+        let s = rng.random_range(0.05..0.6) * len;
+        let side = dir.any_orthonormal_vector();
+        let side = glam::DQuat::from_axis_angle(dir, rng.random_range(0.0..6.28)) * side;
+        let pos = start + dir * s + side * (rng.random_range(0.0..0.8) * r);
+        let look = pos + dir + glam::DVec3::new(rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3));
+        let text = format!(
+            "format = \"tofpipe-scene\"\nversion = 1\n[[nodes]]\nid = \"a\"\nposition = {:?}\n[[nodes]]\nid = \"b\"\nposition = {:?}\nend = \"closed\"\n[[pipes]]\nid = \"p\"\nfrom = \"a\"\nto = \"b\"\ndiameter_m = {diameter}\n[trajectory]\n[[trajectory.poses]]\nposition = {:?}\nlook_at = {:?}\n",
+            start.to_array(), end.to_array(), pos.to_array(), look.to_array()
+        );
+        let rend = renderer_from_text(&text, "ideal");
+        let out = rend.render(0, seed).unwrap();
+        let gt = out.frame.channel(ch::GT_RANGE).unwrap();
+        let mut hits = 0;
+        for row in (0..rend.camera.height).step_by(3) {
+            for col in (0..rend.camera.width).step_by(3) {
+                let t = gt[row * rend.camera.width + col] as f64;
+                if t == 0.0 {
+                    continue; // escaped through the open end
+                }
+                // Recompute the point in f64 from f32 range: f32 rounding of a
+                // range up to ~10 m is < 1e-6 m.
+                let p = out.pose.position + out.pose.rotation * rend.camera.pixel_ray(col, row) * t;
+                let q = p - start;
+                let along = q.dot(dir);
+                let radial = (q - dir * along).length();
+                let on_wall = (radial - r).abs() < 1e-5 && along > -1e-5 && along < len + 1e-5;
+                let on_end = (along - len).abs() < 1e-5 && radial < r + 1e-5;
+                assert!(on_wall || on_end, "seed {seed} ({col},{row}): radial {radial} vs r {r}, along {along} of {len}");
+                hits += 1;
+            }
+        }
+        assert!(hits > 1000, "seed {seed}: {hits}");
+    }
+}
