@@ -29,12 +29,23 @@ pub fn run(scenes: &[PathBuf], camera: &str, seconds: f64) -> Result<String, Str
         }
         let dt = t0.elapsed().as_secs_f64();
         let fps = frames as f64 / dt;
+        // The ray tracing alone (light + truth images), for the breakdown.
+        let t1 = Instant::now();
+        let mut traced = 0usize;
+        while t1.elapsed().as_secs_f64() < seconds / 2.0 {
+            let pose = r.pose(traced % n).map_err(|e| e.to_string())?;
+            let _ = r.render_light(&pose);
+            traced += 1;
+        }
+        let trace_ms = t1.elapsed().as_secs_f64() * 1e3 / traced as f64;
         out += &format!(
-            "{}: {:.0} frames/s, {:.1} M primary rays/s ({} frames over the trajectory of {n}; setup incl. BVH {:.1} ms)\n",
+            "{}: {:.0} frames/s, {:.1} M primary rays/s ({} frames over the trajectory of {n}; tracing {:.2} ms of {:.2} ms per frame; setup incl. BVH {:.1} ms)\n",
             path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default(),
             fps,
             fps * rays_per_frame / 1e6,
             frames,
+            trace_ms,
+            1e3 / fps,
             build * 1e3
         );
     }

@@ -133,8 +133,8 @@ impl Primitive {
 
     /// Roots (ray parameters) of the ray with this primitive's surface in
     /// `(tmin, tmax)`, ascending, with the outward surface normal.
-    fn candidates(&self, o: DVec3, d: DVec3, tmin: f64, tmax: f64, out: &mut Vec<(f64, DVec3)>) {
-        out.clear();
+    fn candidates(&self, o: DVec3, d: DVec3, tmin: f64, tmax: f64, out: &mut Cands) {
+        out.n = 0;
         match &self.shape {
             Shape::Cylinder { a, u, len, r } => {
                 let w = o - *a;
@@ -268,6 +268,28 @@ impl Primitive {
     }
 }
 
+/// Up to four ray parameters with their outward normals (a quartic has at
+/// most four roots), without allocating.
+pub struct Cands {
+    n: usize,
+    items: [(f64, DVec3); 4],
+}
+
+impl Cands {
+    fn new() -> Self {
+        Cands { n: 0, items: [(0.0, DVec3::ZERO); 4] }
+    }
+    fn push(&mut self, c: (f64, DVec3)) {
+        if self.n < 4 {
+            self.items[self.n] = c;
+            self.n += 1;
+        }
+    }
+    fn iter(&self) -> impl Iterator<Item = &(f64, DVec3)> {
+        self.items[..self.n].iter()
+    }
+}
+
 /// The scene's primitives in a CWBVH, in BVH order.
 pub struct SceneGeometry {
     pub prims: Vec<Primitive>,
@@ -360,7 +382,7 @@ impl SceneGeometry {
         let ray = Ray::new(Vec3A::from(o.as_vec3()), Vec3A::from(d.as_vec3()), (tmin as f32 - 1e-4).max(0.0), tmax.min(f32::MAX as f64) as f32);
         let mut hit = obvhs::ray::RayHit::none();
         let mut best: Option<Hit> = None;
-        let mut cands = Vec::with_capacity(4);
+        let mut cands = Cands::new();
         self.bvh.ray_traverse(ray, &mut hit, |r, id| {
             let p = &self.prims[id];
             let limit = best.map_or(tmax, |b| b.t);
@@ -379,6 +401,27 @@ impl SceneGeometry {
             }
             f32::INFINITY
         });
+        best
+    }
+
+    /// The same as [`SceneGeometry::trace`] without the BVH: every primitive
+    /// is tested. A second method to check the BVH against, and the baseline
+    /// the BVH's speed is measured against.
+    pub fn trace_brute_force(&self, o: DVec3, d: DVec3, tmin: f64, tmax: f64) -> Option<Hit> {
+        let mut best: Option<Hit> = None;
+        let mut cands = Cands::new();
+        for (id, p) in self.prims.iter().enumerate() {
+            p.candidates(o, d, tmin, best.map_or(tmax, |b| b.t), &mut cands);
+            for &(t, n) in cands.iter() {
+                let point = o + d * t;
+                if p.clip.iter().any(|&j| self.prims[j as usize].contains(point)) {
+                    continue;
+                }
+                let normal = if n.dot(d) > 0.0 { -n } else { n };
+                best = Some(Hit { t, point, normal, prim: id });
+                break;
+            }
+        }
         best
     }
 
