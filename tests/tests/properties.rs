@@ -54,3 +54,30 @@ fn hits_lie_on_the_surface_of_random_straight_pipes() {
         assert!(hits > 1000, "seed {seed}: {hits}");
     }
 }
+
+/// The BVH finds the same closest visible hit as testing every primitive,
+/// for rays in random directions from every 10th pose of the network.
+#[test]
+fn bvh_agrees_with_brute_force_on_the_network() {
+    let r = renderer("network", "ideal", &[]);
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+    let mut hits = 0;
+    for k in (0..r.len()).step_by(10) {
+        let pose = r.pose(k).unwrap();
+        for _ in 0..500 {
+            let d = glam::DVec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)).normalize();
+            let a = r.geom.trace(pose.position, d, 1e-6, f64::INFINITY);
+            let b = r.geom.trace_brute_force(pose.position, d, 1e-6, f64::INFINITY);
+            match (a, b) {
+                (Some(a), Some(b)) => {
+                    assert_eq!(a.prim, b.prim, "pose {k} dir {d}");
+                    assert!((a.t - b.t).abs() < 1e-12, "pose {k}: {} vs {}", a.t, b.t);
+                    hits += 1;
+                }
+                (None, None) => {}
+                (a, b) => panic!("pose {k} dir {d}: bvh {a:?} vs brute {b:?}"),
+            }
+        }
+    }
+    assert!(hits > 10_000, "{hits}");
+}
