@@ -34,7 +34,7 @@ pub fn run(scenes: &[PathBuf], camera: &str, seconds: f64) -> Result<String, Str
         let mut traced = 0usize;
         while t1.elapsed().as_secs_f64() < seconds / 2.0 {
             let pose = r.pose(traced % n).map_err(|e| e.to_string())?;
-            let _ = r.render_light(&pose);
+            let _ = r.render_light(&pose, 0, traced as u64);
             traced += 1;
         }
         let trace_ms = t1.elapsed().as_secs_f64() * 1e3 / traced as f64;

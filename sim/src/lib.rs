@@ -19,6 +19,7 @@
 pub mod error;
 pub mod geometry;
 pub mod mesh;
+pub mod multipath;
 pub mod network;
 pub mod output;
 pub mod preview;

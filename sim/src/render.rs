@@ -12,6 +12,7 @@
 
 use crate::error::{Result, SimError};
 use crate::geometry::SceneGeometry;
+use crate::multipath::{MultipathParams, indirect_pixel, pixel_rng};
 use crate::network::Network;
 use crate::profile::CameraProfile;
 use crate::scene::Scene;
@@ -34,6 +35,10 @@ pub struct TruthImages {
     pub range: Vec<f32>,
     pub depth: Vec<f32>,
     pub label: Vec<f32>,
+    /// Noise-free range from the direct light alone (the phase of the
+    /// direct phasor of all sub-pixel rays; differs from `range` only
+    /// by multipath).
+    pub range_direct: Vec<f32>,
     /// Unit surface normal facing the camera, in the camera frame.
     pub normal: [Vec<f32>; 3],
 }
@@ -57,6 +62,8 @@ pub struct Renderer {
     /// Pixel-centre rays.
     centre_rays: Vec<DVec3>,
     n_sub: usize,
+    /// Indirect bounces and samples per pixel, or `None` for direct light only.
+    pub multipath: Option<(u32, u32)>,
 }
 
 impl Renderer {
@@ -79,7 +86,7 @@ impl Renderer {
             }
         }
         let centre_rays = camera.pixel_rays();
-        Ok(Renderer { net, geom, profile, camera, poses, rays, centre_rays, n_sub: n })
+        Ok(Renderer { net, geom, profile, camera, poses, rays, centre_rays, n_sub: n, multipath: None })
     }
 
     /// Number of frames of the trajectory.
@@ -102,8 +109,9 @@ impl Renderer {
         self.poses.get(index).copied().ok_or_else(|| SimError::Render(format!("frame {index} is beyond the trajectory's {} frames", self.poses.len())))
     }
 
-    /// Light and truth images of one pose.
-    pub fn render_light(&self, pose: &CameraPose) -> (LightImage, TruthImages) {
+    /// Light and truth images of one pose; `seed` and `frame` key the random
+    /// streams of the multipath estimate.
+    pub fn render_light(&self, pose: &CameraPose, seed: u64, frame: u64) -> (LightImage, TruthImages) {
         let cam = &self.camera;
         let (w, h) = (cam.width, cam.height);
         let n2 = self.n_sub * self.n_sub;
@@ -113,8 +121,9 @@ impl Renderer {
         let rot = pose.rotation;
         let inv = rot.inverse();
         let o = pose.position;
+        let mp = self.multipath.map(|(bounces, samples)| MultipathParams { bounces, samples: samples.div_ceil(n2 as u32).max(1), i0, modulation_hz: f });
         let mut light = LightImage::zeros(w, h);
-        let mut truth = TruthImages { range: vec![0.0; w * h], depth: vec![0.0; w * h], label: vec![0.0; w * h], normal: [vec![0.0; w * h], vec![0.0; w * h], vec![0.0; w * h]] };
+        let mut truth = TruthImages { range: vec![0.0; w * h], depth: vec![0.0; w * h], label: vec![0.0; w * h], range_direct: vec![0.0; w * h], normal: [vec![0.0; w * h], vec![0.0; w * h], vec![0.0; w * h]] };
         let [nx, ny, nz] = &mut truth.normal;
         light
             .re
@@ -124,14 +133,16 @@ impl Renderer {
             .zip(truth.range.par_chunks_mut(w))
             .zip(truth.depth.par_chunks_mut(w))
             .zip(truth.label.par_chunks_mut(w))
+            .zip(truth.range_direct.par_chunks_mut(w))
             .zip(nx.par_chunks_mut(w))
             .zip(ny.par_chunks_mut(w))
             .zip(nz.par_chunks_mut(w))
             .enumerate()
-            .for_each(|(row, ((((((((re, im), dc), tr), td), tl), tnx), tny), tnz))| {
+            .for_each(|(row, (((((((((re, im), dc), tr), td), tl), trd), tnx), tny), tnz))| {
                 for col in 0..w {
                     let p = row * w + col;
                     let (mut sre, mut sim, mut sdc) = (0.0, 0.0, 0.0);
+                    let (mut dre, mut dim) = (0.0, 0.0);
                     let mut centre_hit = None;
                     for k in 0..n2 {
                         let d = rot * self.rays[p * n2 + k];
@@ -143,6 +154,16 @@ impl Renderer {
                             sre += a * phi.cos();
                             sim -= a * phi.sin();
                             sdc += a;
+                            dre += a * phi.cos();
+                            dim -= a * phi.sin();
+                            if let Some(mp) = &mp {
+                                let mut rng = pixel_rng(seed, frame, (p * n2 + k) as u64);
+                                let rho = self.geom.prims[hit.prim].albedo;
+                                let (ire, iim, idc) = indirect_pixel(&self.geom, o, hit.point, hit.normal, rho, hit.t, mp, &mut rng);
+                                sre += ire;
+                                sim += iim;
+                                sdc += idc;
+                            }
                         }
                         if n2 == 1 {
                             centre_hit = hit;
@@ -152,6 +173,7 @@ impl Renderer {
                     re[col] = sre * inv_n;
                     im[col] = sim * inv_n;
                     dc[col] = sdc * inv_n;
+                    trd[col] = if dre != 0.0 || dim != 0.0 { sensor::range_of_phase(sensor::phase_of(dre, dim), f) as f32 } else { 0.0 };
                     let dcam = self.centre_rays[p];
                     // With sub-pixel rays the truth is that of the pixel centre.
                     let hit = if n2 == 1 { centre_hit } else { self.geom.trace(o, rot * dcam, NEAR_CLIP_M, f64::INFINITY) };
@@ -175,9 +197,9 @@ impl Renderer {
     }
 
     /// Renders frame `index` into channels plus truth.
-    pub fn render(&self, index: usize, _seed: u64) -> Result<Rendered> {
+    pub fn render(&self, index: usize, seed: u64) -> Result<Rendered> {
         let pose = self.pose(index)?;
-        let (light, t) = self.render_light(&pose);
+        let (light, t) = self.render_light(&pose, seed, index as u64);
         let out = sensor::read_out(&self.profile.sensor, self.profile.modulation_hz, &light);
         let (w, h) = (self.camera.width, self.camera.height);
         let mut frame = Frame::new(w, h);
@@ -187,6 +209,7 @@ impl Renderer {
         frame.insert(channels::GT_RANGE, t.range)?;
         frame.insert(channels::GT_DEPTH, t.depth)?;
         frame.insert(channels::GT_LABEL, t.label)?;
+        frame.insert(channels::GT_RANGE_DIRECT, t.range_direct)?;
         let [x, y, z] = t.normal;
         frame.insert(channels::GT_NORMAL_X, x)?;
         frame.insert(channels::GT_NORMAL_Y, y)?;

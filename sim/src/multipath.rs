@@ -1,0 +1,118 @@
+//! Multipath: diffuse interreflection of the camera's own light.
+//!
+//! A pixel's first hit `x_1` (at distance `d_1` from the camera centre `c`)
+//! also receives light that the emitter sent to other surfaces first. With
+//! `N` indirect bounces, the path tracer follows, from `x_1`, cosine-weighted
+//! directions to `x_2, ..., x_{N+1}` and at each `x_k` (k >= 2) adds next-event
+//! estimation towards the point emitter at `c`:
+//!
+//! ```text
+//! a_k = rho_1 rho_2 ... rho_k * I0 * cos(theta_k,e) / |x_k - c|^2 * V(x_k, c)
+//! L_k = d_1 + |x_1 x_2| + ... + |x_{k-1} x_k| + |x_k - c|      (whole path)
+//! C  += a_k exp(-i 2 pi f L_k / c0) / S
+//! ```
+//!
+//! The cosine-weighted pdf `cos / pi` cancels the Lambertian BRDF `rho / pi`
+//! and the cosine, so each bounce only multiplies the throughput by the albedo
+//! (Mitsuba's `path` integrator with `max_depth = N + 2` computes the same
+//! quantity: Mitsuba counts the emitter vertex and the camera vertex).
+//!
+//! Sampling: the first bounce direction of each pixel's `S` samples is
+//! stratified on a `sqrt(S) x sqrt(S)` grid (or `S` strata in one dimension
+//! when S is not a square) and jittered; later bounces use independent
+//! uniforms. Every draw comes from a PCG stream seeded by (seed, frame,
+//! pixel), so the same seed gives the same bytes. The estimate is unbiased;
+//! its standard deviation falls as `1 / sqrt(S)` (measured figures in the
+//! README).
+
+use crate::geometry::SceneGeometry;
+use glam::DVec3;
+use rand::{Rng, SeedableRng};
+use std::f64::consts::TAU;
+
+/// Offset of secondary ray origins along the ray (m): far below any range a
+/// ToF camera resolves, far above f64 round-off of hit points (~1e-15 m).
+pub const SECONDARY_TMIN_M: f64 = 1e-7;
+
+/// Parameters of the indirect estimate.
+#[derive(Debug, Clone, Copy)]
+pub struct MultipathParams {
+    /// Indirect bounces N (0 = direct light only).
+    pub bounces: u32,
+    /// Samples per pixel S.
+    pub samples: u32,
+    /// Emitter intensity I0 (amplitude units).
+    pub i0: f64,
+    /// Modulation frequency (Hz).
+    pub modulation_hz: f64,
+}
+
+/// A per-pixel random stream: PCG seeded by a mix of seed, frame and pixel.
+pub fn pixel_rng(seed: u64, frame: u64, pixel: u64) -> rand_pcg::Pcg32 {
+    // SplitMix64 finaliser of the three keys: distinct streams per pixel.
+    let mut z = seed ^ frame.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ pixel.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    rand_pcg::Pcg32::seed_from_u64(z)
+}
+
+/// Cosine-weighted direction about unit normal `n` from two uniforms.
+fn cosine_dir(n: DVec3, u1: f64, u2: f64) -> DVec3 {
+    let r = u1.sqrt();
+    let phi = TAU * u2;
+    let (s, c) = phi.sin_cos();
+    let t = n.any_orthonormal_vector();
+    let b = n.cross(t);
+    (t * (r * c) + b * (r * s) + n * (1.0 - u1).max(0.0).sqrt()).normalize()
+}
+
+/// Indirect light of one pixel whose first hit is at `x1` (normal `n1`
+/// facing the camera, albedo `rho1`, distance `d1` from the camera centre
+/// `cam`). Returns the phasor (re, im) and the DC term to add.
+#[allow(clippy::too_many_arguments)]
+pub fn indirect_pixel(geom: &SceneGeometry, cam: DVec3, x1: DVec3, n1: DVec3, rho1: f64, d1: f64, p: &MultipathParams, rng: &mut impl Rng) -> (f64, f64, f64) {
+    if p.bounces == 0 || p.samples == 0 {
+        return (0.0, 0.0, 0.0);
+    }
+    let s = p.samples as usize;
+    let grid = (s as f64).sqrt().round() as usize;
+    let (gx, gy) = if grid * grid == s { (grid, grid) } else { (s, 1) };
+    let k_phase = TAU * p.modulation_hz / crate::profile::C;
+    let (mut re, mut im, mut dc) = (0.0, 0.0, 0.0);
+    for j in 0..s {
+        let (sx, sy) = (j % gx, j / gx);
+        let u1 = (sx as f64 + rng.random::<f64>()) / gx as f64;
+        let u2 = (sy as f64 + rng.random::<f64>()) / gy as f64;
+        let mut x = x1;
+        let mut n = n1;
+        let mut throughput = rho1;
+        let mut length = d1;
+        let mut dir = cosine_dir(n, u1, u2);
+        for bounce in 0..p.bounces {
+            if bounce > 0 {
+                dir = cosine_dir(n, rng.random(), rng.random());
+            }
+            let Some(hit) = geom.trace(x, dir, SECONDARY_TMIN_M, f64::INFINITY) else { break };
+            let rho = geom.prims[hit.prim].albedo;
+            throughput *= rho;
+            length += hit.t;
+            x = hit.point;
+            n = hit.normal;
+            // Next-event estimation towards the point emitter at the camera.
+            let to_cam = cam - x;
+            let dist = to_cam.length();
+            let w = to_cam / dist;
+            let cos_e = n.dot(w);
+            if cos_e > 0.0 && geom.trace(x, w, SECONDARY_TMIN_M, dist * (1.0 - 1e-9)).is_none() {
+                let a = throughput * p.i0 * cos_e / (dist * dist);
+                let phi = k_phase * (length + dist);
+                re += a * phi.cos();
+                im -= a * phi.sin();
+                dc += a;
+            }
+        }
+    }
+    let inv = 1.0 / s as f64;
+    (re * inv, im * inv, dc * inv)
+}
