@@ -36,6 +36,17 @@ pub enum CoreError {
     /// Camera parameters that cannot describe a camera.
     #[error("invalid camera model: {0}")]
     Camera(String),
+    /// A navigation configuration that does not parse or holds an invalid
+    /// value; `path` is `<built-in>` for a configuration made in code.
+    #[error("{path}: {message}")]
+    Config { path: PathBuf, message: String },
+    /// A MESA text export that does not have the expected layout.
+    #[error("{path}:{line}: {message}")]
+    Mesa {
+        path: PathBuf,
+        line: usize,
+        message: String,
+    },
 }
 
 impl CoreError {

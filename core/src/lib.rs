@@ -9,16 +9,34 @@
 //! * [`dataset`]: the dataset folder (`dataset.json` + `frames/*.exr`), its
 //!   versioned schema and the per-frame truth.
 //! * [`fsutil`]: atomic file writes (temporary name, then rename).
+//! * [`config`]: every navigation threshold, seed values as defaults, TOML.
+//! * [`filters`]: median-of-least-span smoothing and the scalable-span
+//!   jump-edge filter (seed 003 section II.C).
+//! * [`fit`]: M-SAC cylinder/cone fit by Nelder-Mead (seed 000 section 3.1).
+//! * [`nav`]: deviation image, blobs, landmarks and the per-frame
+//!   [`nav::Navigator`]; [`nav::navigate_dataset`] and [`nav::write_run`].
+//! * [`track`]: landmark tracking and approach speed (seed 000 section 3.3).
+//! * [`mesa`]: reader for MESA SwissRanger text exports.
+//! * [`synth`]: analytic pipe/branch frames for tests and benchmarks.
 //!
 //! `core` never depends on the simulator.
 
 pub mod camera;
+pub mod config;
 pub mod dataset;
 pub mod error;
+pub mod filters;
+pub mod fit;
 pub mod frame;
 pub mod fsutil;
+pub mod mesa;
+pub mod nav;
 pub mod pipe;
+pub mod synth;
+pub mod track;
 
 pub use camera::{CameraModel, Distortion};
 pub use error::CoreError;
 pub use frame::Frame;
+pub use config::NavConfig;
+pub use nav::{NavRun, Navigator, navigate_dataset, write_run};

@@ -1,0 +1,463 @@
+//! The configuration of the navigation library: every threshold in one
+//! struct, the seed paper's value as its default, loadable from TOML.
+//!
+//! | section      | field                       | default | unit        | source |
+//! |--------------|-----------------------------|---------|-------------|--------|
+//! | `gating`     | `amplitude_per_count`       | 1e-5    | camera amplitude unit per SR3000 count | this crate (see below) |
+//! | `gating`     | `fit_min_amplitude_counts`  | 3000    | SR3000 counts | seed 000 section 5.1.2 |
+//! | `gating`     | `fit_max_range_m`           | 1.5     | m           | seed 000 section 5.1.2 |
+//! | `gating`     | `min_amplitude_counts`      | 500     | SR3000 counts | seed 000 section 3.4 |
+//! | `gating`     | `fit_subsample`             | 1       | points      | seed 000 section 5.2 used 10 |
+//! | `filters`    | `smoothing`                 | true    |             | seed 003 section II.C, stage 1 |
+//! | `filters`    | `jump_edges`                | true    |             | seed 003 section II.C, stage 2 |
+//! | `filters`    | `jump_edge_angle_deg`       | 5       | degrees     | not given in seed 003 (see field) |
+//! | `fit`        | `outlier_threshold_m`       | 0.10    | m           | seed 000 section 5.1.2 (`t`) |
+//! | `fit`        | `min_cone_apex_m`           | 2.0     | m           | seed 000 section 5.2 |
+//! | `landmarks`  | `deviation_threshold_m`     | 0.03    | m           | seed 000 section 5.2 |
+//! | `landmarks`  | `min_blob_pixels`           | 20      | pixels      | seed 000 section 3.2 |
+//! | `landmarks`  | `min_area_m2`               | 0.01    | m^2         | seed 000 section 5.2 |
+//! | `landmarks`  | `min_adjacent_edge_m`       | 0.10    | m           | seed 000 section 5.2 |
+//! | `landmarks`  | `max_internal_edge_m`       | 0.10    | m           | seed 000 section 5.2 |
+//! | `landmarks`  | `min_edge_ratio`            | 2.0     |             | seed 000 section 5.2 |
+//! | `tracking`   | `gate_distance_m`           | 0.10    | m           | seed 000 section 3.3 |
+//! | `tracking`   | `gate_angle_deg`            | 23      | degrees     | seed 000 section 3.3 |
+//! | `tracking`   | `confirm_frames`            | 5       | frames      | seed 000 section 3.3 |
+//! | `tracking`   | `max_missed_frames`         | 1       | frames      | seed 000 section 3.3 |
+//!
+//! The remaining fields (fit validity checks, simplex tolerances) are not in
+//! the seed; each says why it has its default.
+//!
+//! ## Amplitude units
+//!
+//! Seed 000 states its amplitude thresholds in SR3000 raw counts. A camera's
+//! amplitude is compared with `counts * amplitude_per_count`. For real
+//! SR3000/SR4000 recordings set `amplitude_per_count = 1.0`. The default,
+//! 1e-5, is for the simulator's ideal profile, whose amplitude is
+//! `albedo * cos / d^2` (I0 = 1): on the axis of a 0.40 m pipe of albedo 0.5
+//! the wall reads `0.5 * 0.2 / d^3`, so 3000 counts -> 0.03 is the wall at
+//! d = 1.49 m (the fitting gate then coincides with the seed's 1.5 m range
+//! gate, as the seed's point density did, section 5.1.1), and 500 counts
+//! -> 0.005 is the wall at d = 2.7 m.
+
+use crate::error::{CoreError, Result};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Seed 000 section 5.1.2: fitting uses only points brighter than 3000
+/// SR3000 counts.
+pub const SEED_FIT_MIN_AMPLITUDE_COUNTS: f64 = 3000.0;
+/// Seed 000 section 5.1.2: fitting uses only points closer than 1.5 m.
+pub const SEED_FIT_MAX_RANGE_M: f64 = 1.5;
+/// Seed 000 section 3.4: pixels darker than 500 counts give erroneous ranges.
+pub const SEED_MIN_AMPLITUDE_COUNTS: f64 = 500.0;
+/// Seed 000 section 5.2: each image was subsampled by a factor of ten.
+pub const SEED_SUBSAMPLE: usize = 10;
+/// Seed 000 section 5.1.2: the M-SAC outlier threshold `t` of equation 2
+/// ("t^2 ... was set to ten cm", read as t = 10 cm).
+pub const SEED_OUTLIER_THRESHOLD_M: f64 = 0.10;
+/// Seed 000 section 5.2: a cone converging closer than 2 m is replaced by
+/// the cylinder fit.
+pub const SEED_MIN_CONE_APEX_M: f64 = 2.0;
+/// Seed 000 section 5.2: deviations beyond 3 cm are landmark candidates.
+pub const SEED_DEVIATION_THRESHOLD_M: f64 = 0.03;
+/// Seed 000 section 3.2: blobs under 20 pixels are dropped.
+pub const SEED_MIN_BLOB_PIXELS: usize = 20;
+/// Seed 000 section 5.2: a landmark's 3D area exceeds 100 cm^2.
+pub const SEED_MIN_AREA_M2: f64 = 0.01;
+/// Seed 000 section 5.2: a landmark has an adjacent edge over 10 cm.
+pub const SEED_MIN_ADJACENT_EDGE_M: f64 = 0.10;
+/// Seed 000 section 5.2: a landmark has no internal edge over 10 cm.
+pub const SEED_MAX_INTERNAL_EDGE_M: f64 = 0.10;
+/// Seed 000 section 5.2: adjacent edges at least twice the internal ones.
+pub const SEED_MIN_EDGE_RATIO: f64 = 2.0;
+/// Seed 000 section 3.3: association gate in distance.
+pub const SEED_GATE_DISTANCE_M: f64 = 0.10;
+/// Seed 000 section 3.3: association gate in angle.
+pub const SEED_GATE_ANGLE_DEG: f64 = 23.0;
+/// Seed 000 section 3.3: tracks seen in fewer than 5 consecutive images are
+/// outliers.
+pub const SEED_CONFIRM_FRAMES: usize = 5;
+/// Seed 000 section 3.3: landmarks may disappear from single images.
+pub const SEED_MAX_MISSED_FRAMES: usize = 1;
+
+/// Amplitude and range gates (seed 000 sections 3.1, 3.4, 5.1.2, 5.2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GatingConfig {
+    /// Camera amplitude units per SR3000 raw count: every `*_counts`
+    /// threshold is multiplied by it. 1.0 for real SR3000/SR4000 counts;
+    /// the default 1e-5 suits the simulator's ideal profile (module docs).
+    pub amplitude_per_count: f64,
+    /// Points used for the fit must be brighter than this many counts
+    /// (seed 000 section 5.1.2: 3000).
+    pub fit_min_amplitude_counts: f64,
+    /// Points used for the fit must have range below this (seed 000
+    /// section 5.1.2: 1.5 m).
+    pub fit_max_range_m: f64,
+    /// Pixels darker than this many counts are discarded everywhere (seed
+    /// 000 section 3.4: 500).
+    pub min_amplitude_counts: f64,
+    /// The fit uses every `fit_subsample`-th gated point in raster order,
+    /// cutting the fit's point count by this factor; the deviation image
+    /// and the blobs keep every pixel. Seed 000 section 5.2 subsampled by
+    /// 10 (it does not say how); 1 = no subsampling.
+    pub fit_subsample: usize,
+}
+
+impl Default for GatingConfig {
+    fn default() -> Self {
+        GatingConfig {
+            amplitude_per_count: 1e-5,
+            fit_min_amplitude_counts: SEED_FIT_MIN_AMPLITUDE_COUNTS,
+            fit_max_range_m: SEED_FIT_MAX_RANGE_M,
+            min_amplitude_counts: SEED_MIN_AMPLITUDE_COUNTS,
+            fit_subsample: 1,
+        }
+    }
+}
+
+impl GatingConfig {
+    /// The fitting amplitude gate in the camera's amplitude unit.
+    pub fn fit_min_amplitude(&self) -> f64 {
+        self.fit_min_amplitude_counts * self.amplitude_per_count
+    }
+    /// The general amplitude gate in the camera's amplitude unit.
+    pub fn min_amplitude(&self) -> f64 {
+        self.min_amplitude_counts * self.amplitude_per_count
+    }
+}
+
+/// The range filters of seed 003 section II.C.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FilterConfig {
+    /// Apply the 3 x 3 median-of-least-span smoothing filter (stage 1).
+    pub smoothing: bool,
+    /// Apply the scalable-span jump-edge filter (stage 2); flagged pixels
+    /// are left out of the fit and of blob area and internal edges.
+    pub jump_edges: bool,
+    /// Half-angle phi of the line-up cone around a pixel's line of sight:
+    /// a neighbour whose point lies within phi of that line marks the pixel
+    /// as a jump edge. Seed 003 gives no value; 5 degrees flags the flying
+    /// pixels of a jump (their neighbours lie within about 1 degree of the
+    /// line of sight) while a 0.40 m pipe wall, which the axis camera sees
+    /// at 7.6 degrees or more up to 1.5 m, stays unflagged.
+    pub jump_edge_angle_deg: f64,
+}
+
+impl Default for FilterConfig {
+    fn default() -> Self {
+        FilterConfig {
+            smoothing: true,
+            jump_edges: true,
+            jump_edge_angle_deg: 5.0,
+        }
+    }
+}
+
+/// The pipe model fit (seed 000 section 3.1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FitConfig {
+    /// Outlier threshold `t` of the M-SAC cost, equation 2 (seed 000
+    /// section 5.1.2: ten cm).
+    pub outlier_threshold_m: f64,
+    /// Fit the cone (the seed's model) as well as the cylinder.
+    pub cone: bool,
+    /// A cone whose apex lies closer than this ahead is replaced by the
+    /// cylinder fit (seed 000 section 5.2: 2 m).
+    pub min_cone_apex_m: f64,
+    /// Fewest gated points a fit needs. Not in the seed: 100 points still
+    /// over-determine five parameters twentyfold.
+    pub min_points: usize,
+    /// Simplex iteration limit; reaching it is a failed fit ("no
+    /// convergence"). Not in the seed.
+    pub max_iterations: usize,
+    /// Simplex convergence: every vertex within this of the best, in
+    /// metres (and steepness units). 0.05 mm is far below any noise.
+    pub tolerance_m: f64,
+    /// Initial simplex step for a cold start (first frame, or after a
+    /// failure), in metres: the size of the camera's offset from the axis
+    /// it can recover from.
+    pub cold_step_m: f64,
+    /// Initial simplex step when warm-started from the previous frame: the
+    /// motion expected between two frames.
+    pub warm_step_m: f64,
+    /// A fit with fewer inliers (points within `outlier_threshold_m` of the
+    /// surface) than this fraction of its points is a failure. Not in the
+    /// seed: in a pipe most points are wall; a room is not a pipe.
+    pub min_inlier_fraction: f64,
+    /// Inliers must lie in at least this many of 8 equal theta sectors
+    /// around the axis. Not in the seed: the walls of a pipe surround the
+    /// camera; a floor and a wall do not.
+    pub min_theta_sectors: usize,
+    /// Plausible radius range (of the cone at h = 1 m). Not in the seed:
+    /// seed 000's 0.20 m pipe measured 0.30 m; this admits 5 cm to 1 m.
+    pub min_radius_m: f64,
+    pub max_radius_m: f64,
+    /// Largest angle between the fitted axis and the optical axis. Not in
+    /// the seed, whose parameterisation assumes the two are "fairly
+    /// parallel" (section 3.1).
+    pub max_tilt_deg: f64,
+}
+
+impl Default for FitConfig {
+    fn default() -> Self {
+        FitConfig {
+            outlier_threshold_m: SEED_OUTLIER_THRESHOLD_M,
+            cone: true,
+            min_cone_apex_m: SEED_MIN_CONE_APEX_M,
+            min_points: 100,
+            max_iterations: 4000,
+            tolerance_m: 5e-5,
+            cold_step_m: 0.05,
+            warm_step_m: 0.005,
+            min_inlier_fraction: 0.5,
+            min_theta_sectors: 6,
+            min_radius_m: 0.05,
+            max_radius_m: 1.0,
+            max_tilt_deg: 45.0,
+        }
+    }
+}
+
+/// Deviation image, blobs and landmark classification (seed 000 sections
+/// 3.2, 5.2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LandmarkConfig {
+    /// Pixels whose measured h exceeds the model's by more than this are
+    /// landmark candidates (seed 000 section 5.2: 3 cm).
+    pub deviation_threshold_m: f64,
+    /// Smallest blob kept (seed 000 section 3.2: 20 pixels).
+    pub min_blob_pixels: usize,
+    /// Smallest 3D area of a landmark (seed 000 section 5.2: 100 cm^2).
+    pub min_area_m2: f64,
+    /// A landmark has an adjacent edge larger than this (seed 000 section
+    /// 5.2: 10 cm).
+    pub min_adjacent_edge_m: f64,
+    /// A landmark has no internal edge larger than this (seed 000 section
+    /// 5.2: 10 cm).
+    pub max_internal_edge_m: f64,
+    /// Adjacent edges at least this many times the internal ones (seed 000
+    /// section 5.2: 2).
+    pub min_edge_ratio: f64,
+}
+
+impl Default for LandmarkConfig {
+    fn default() -> Self {
+        LandmarkConfig {
+            deviation_threshold_m: SEED_DEVIATION_THRESHOLD_M,
+            min_blob_pixels: SEED_MIN_BLOB_PIXELS,
+            min_area_m2: SEED_MIN_AREA_M2,
+            min_adjacent_edge_m: SEED_MIN_ADJACENT_EDGE_M,
+            max_internal_edge_m: SEED_MAX_INTERNAL_EDGE_M,
+            min_edge_ratio: SEED_MIN_EDGE_RATIO,
+        }
+    }
+}
+
+/// Landmark tracking (seed 000 section 3.3).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrackingConfig {
+    /// Largest change in h between associated detections (10 cm).
+    pub gate_distance_m: f64,
+    /// Largest change in theta between associated detections (23 degrees).
+    pub gate_angle_deg: f64,
+    /// A track is confirmed once seen in this many frames (5).
+    pub confirm_frames: usize,
+    /// Frames in a row a track may miss and go on (1: single-frame
+    /// drop-outs).
+    pub max_missed_frames: usize,
+}
+
+impl Default for TrackingConfig {
+    fn default() -> Self {
+        TrackingConfig {
+            gate_distance_m: SEED_GATE_DISTANCE_M,
+            gate_angle_deg: SEED_GATE_ANGLE_DEG,
+            confirm_frames: SEED_CONFIRM_FRAMES,
+            max_missed_frames: SEED_MAX_MISSED_FRAMES,
+        }
+    }
+}
+
+/// Everything the navigation library can be told.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NavConfig {
+    pub gating: GatingConfig,
+    pub filters: FilterConfig,
+    pub fit: FitConfig,
+    pub landmarks: LandmarkConfig,
+    pub tracking: TrackingConfig,
+}
+
+impl NavConfig {
+    /// The seed's settings for a real SR3000/SR4000 (amplitude in counts).
+    pub fn counts() -> Self {
+        let mut c = NavConfig::default();
+        c.gating.amplitude_per_count = 1.0;
+        c
+    }
+
+    /// Parses a TOML configuration; `path` only names it in errors.
+    pub fn from_toml_str(text: &str, path: &Path) -> Result<NavConfig> {
+        let cfg: NavConfig = toml::from_str(text).map_err(|e| CoreError::Config {
+            path: path.to_path_buf(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        cfg.validate_at(path)?;
+        Ok(cfg)
+    }
+
+    /// Reads and validates a TOML configuration file.
+    pub fn load(path: &Path) -> Result<NavConfig> {
+        let text = std::fs::read_to_string(path).map_err(|e| CoreError::io(path, e))?;
+        NavConfig::from_toml_str(&text, path)
+    }
+
+    /// Checks that every value can work.
+    pub fn validate(&self) -> Result<()> {
+        self.validate_at(Path::new("<built-in>"))
+    }
+
+    fn validate_at(&self, path: &Path) -> Result<()> {
+        let bad = |field: &str, why: &str| CoreError::Config {
+            path: PathBuf::from(path),
+            message: format!("{field}: {why}"),
+        };
+        let positive = |field: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(bad(field, &format!("{v} must be a positive number")))
+            }
+        };
+        let non_negative = |field: &str, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(bad(field, &format!("{v} must be zero or positive")))
+            }
+        };
+        let g = &self.gating;
+        positive("gating.amplitude_per_count", g.amplitude_per_count)?;
+        non_negative("gating.fit_min_amplitude_counts", g.fit_min_amplitude_counts)?;
+        positive("gating.fit_max_range_m", g.fit_max_range_m)?;
+        non_negative("gating.min_amplitude_counts", g.min_amplitude_counts)?;
+        if g.fit_subsample == 0 {
+            return Err(bad("gating.fit_subsample", "must be at least 1"));
+        }
+        let f = &self.filters;
+        if !(f.jump_edge_angle_deg > 0.0 && f.jump_edge_angle_deg < 90.0) {
+            return Err(bad(
+                "filters.jump_edge_angle_deg",
+                &format!("{} must lie in (0, 90)", f.jump_edge_angle_deg),
+            ));
+        }
+        let fit = &self.fit;
+        positive("fit.outlier_threshold_m", fit.outlier_threshold_m)?;
+        non_negative("fit.min_cone_apex_m", fit.min_cone_apex_m)?;
+        if fit.min_points < 7 {
+            return Err(bad("fit.min_points", "must be at least 7 (the cone has 6 parameters)"));
+        }
+        if fit.max_iterations == 0 {
+            return Err(bad("fit.max_iterations", "must be at least 1"));
+        }
+        positive("fit.tolerance_m", fit.tolerance_m)?;
+        positive("fit.cold_step_m", fit.cold_step_m)?;
+        positive("fit.warm_step_m", fit.warm_step_m)?;
+        if !(0.0..=1.0).contains(&fit.min_inlier_fraction) {
+            return Err(bad("fit.min_inlier_fraction", "must lie in [0, 1]"));
+        }
+        if fit.min_theta_sectors > 8 {
+            return Err(bad("fit.min_theta_sectors", "must be at most 8"));
+        }
+        positive("fit.min_radius_m", fit.min_radius_m)?;
+        positive("fit.max_radius_m", fit.max_radius_m)?;
+        if fit.min_radius_m >= fit.max_radius_m {
+            return Err(bad("fit.min_radius_m", "must be below fit.max_radius_m"));
+        }
+        if !(fit.max_tilt_deg > 0.0 && fit.max_tilt_deg < 90.0) {
+            return Err(bad("fit.max_tilt_deg", "must lie in (0, 90)"));
+        }
+        let l = &self.landmarks;
+        positive("landmarks.deviation_threshold_m", l.deviation_threshold_m)?;
+        if l.min_blob_pixels == 0 {
+            return Err(bad("landmarks.min_blob_pixels", "must be at least 1"));
+        }
+        non_negative("landmarks.min_area_m2", l.min_area_m2)?;
+        non_negative("landmarks.min_adjacent_edge_m", l.min_adjacent_edge_m)?;
+        positive("landmarks.max_internal_edge_m", l.max_internal_edge_m)?;
+        non_negative("landmarks.min_edge_ratio", l.min_edge_ratio)?;
+        let t = &self.tracking;
+        positive("tracking.gate_distance_m", t.gate_distance_m)?;
+        positive("tracking.gate_angle_deg", t.gate_angle_deg)?;
+        if t.confirm_frames == 0 {
+            return Err(bad("tracking.confirm_frames", "must be at least 1"));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_seed_values() {
+        let c = NavConfig::default();
+        assert_eq!(c.gating.fit_min_amplitude_counts, 3000.0);
+        assert_eq!(c.gating.fit_max_range_m, 1.5);
+        assert_eq!(c.gating.min_amplitude_counts, 500.0);
+        assert_eq!(c.fit.outlier_threshold_m, 0.10);
+        assert_eq!(c.fit.min_cone_apex_m, 2.0);
+        assert_eq!(c.landmarks.deviation_threshold_m, 0.03);
+        assert_eq!(c.landmarks.min_blob_pixels, 20);
+        assert_eq!(c.landmarks.min_area_m2, 0.01);
+        assert_eq!(c.tracking.gate_angle_deg, 23.0);
+        assert_eq!(c.tracking.confirm_frames, 5);
+        c.validate().unwrap();
+        // Ideal-profile scaling: 3000 counts -> 0.03, the amplitude
+        // 0.5 * 0.2 / d^3 of a 0.4 m albedo-0.5 pipe wall at d = 1.49 m.
+        let d = (0.5f64 * 0.2 / c.gating.fit_min_amplitude()).cbrt();
+        assert!((d - 1.494).abs() < 1e-3, "{d}");
+        assert_eq!(NavConfig::counts().gating.min_amplitude(), 500.0);
+    }
+
+    #[test]
+    fn toml_partial_override_keeps_other_defaults() {
+        let text = "[gating]\namplitude_per_count = 1.0\nfit_subsample = 10\n\n[tracking]\ngate_angle_deg = 30\n";
+        let c = NavConfig::from_toml_str(text, Path::new("nav.toml")).unwrap();
+        assert_eq!(c.gating.amplitude_per_count, 1.0);
+        assert_eq!(c.gating.fit_subsample, 10);
+        assert_eq!(c.tracking.gate_angle_deg, 30.0);
+        assert_eq!(c.fit, FitConfig::default());
+    }
+
+    #[test]
+    fn toml_unknown_field_names_file_line_and_field() {
+        let text = "[fit]\noutlier_threshold_m = 0.1\nouter_threshold = 3\n";
+        let e = NavConfig::from_toml_str(text, Path::new("nav.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("nav.toml: "), "{e}");
+        assert!(e.contains("line 3"), "{e}");
+        assert!(e.contains("outer_threshold"), "{e}");
+    }
+
+    #[test]
+    fn invalid_values_are_rejected_with_the_field() {
+        let text = "[gating]\nfit_subsample = 0\n";
+        let e = NavConfig::from_toml_str(text, Path::new("a.toml"))
+            .unwrap_err()
+            .to_string();
+        assert_eq!(e, "a.toml: gating.fit_subsample: must be at least 1");
+        let mut c = NavConfig::default();
+        c.fit.outlier_threshold_m = -0.1;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("fit.outlier_threshold_m: -0.1 must be a positive"), "{e}");
+    }
+}
