@@ -12,6 +12,7 @@
 //! | `filters`    | `jump_edges`                | true    |             | seed 003 section II.C, stage 2 |
 //! | `filters`    | `jump_edge_angle_deg`       | 5       | degrees     | not given in seed 003 (see field) |
 //! | `fit`        | `outlier_threshold_m`       | 0.10    | m           | seed 000 section 5.1.2 (`t`) |
+//! | `fit`        | `refine_threshold_m`        | 0.015   | m           | this crate (see field) |
 //! | `fit`        | `min_cone_apex_m`           | 2.0     | m           | seed 000 section 5.2 |
 //! | `landmarks`  | `deviation_threshold_m`     | 0.03    | m           | seed 000 section 5.2 |
 //! | `landmarks`  | `min_blob_pixels`           | 20      | pixels      | seed 000 section 3.2 |
@@ -148,7 +149,7 @@ pub struct FilterConfig {
 impl Default for FilterConfig {
     fn default() -> Self {
         FilterConfig {
-            smoothing: true,
+            smoothing: false,
             jump_edges: true,
             jump_edge_angle_deg: 5.0,
         }
@@ -162,6 +163,17 @@ pub struct FitConfig {
     /// Outlier threshold `t` of the M-SAC cost, equation 2 (seed 000
     /// section 5.1.2: ten cm).
     pub outlier_threshold_m: f64,
+    /// Second-stage M-SAC threshold (m); 0 disables the stage. Not in the
+    /// seed. With t = 10 cm the wall seen through an opening lies within t
+    /// of the surface and pulls the fit outwards by about a centimetre,
+    /// which the 3 cm deviation threshold cannot afford. A cold start fits
+    /// with `outlier_threshold_m` first and then refines with this; a warm
+    /// start (already close) refines only. Default 1.5 cm, half the
+    /// deviation threshold, so that what the deviation image calls a
+    /// candidate does not pull the model (on analytic T junctions it cut
+    /// the near-edge error from 2 cm to under 1 cm at 0.8-1.0 m); raise it
+    /// towards 3 cm for cameras whose range noise approaches 1 cm.
+    pub refine_threshold_m: f64,
     /// Fit the cone (the seed's model) as well as the cylinder.
     pub cone: bool,
     /// A cone whose apex lies closer than this ahead is replaced by the
@@ -205,6 +217,7 @@ impl Default for FitConfig {
     fn default() -> Self {
         FitConfig {
             outlier_threshold_m: SEED_OUTLIER_THRESHOLD_M,
+            refine_threshold_m: 0.015,
             cone: true,
             min_cone_apex_m: SEED_MIN_CONE_APEX_M,
             min_points: 100,
@@ -359,6 +372,7 @@ impl NavConfig {
         }
         let fit = &self.fit;
         positive("fit.outlier_threshold_m", fit.outlier_threshold_m)?;
+        non_negative("fit.refine_threshold_m", fit.refine_threshold_m)?;
         non_negative("fit.min_cone_apex_m", fit.min_cone_apex_m)?;
         if fit.min_points < 7 {
             return Err(bad("fit.min_points", "must be at least 7 (the cone has 6 parameters)"));

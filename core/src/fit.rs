@@ -403,6 +403,8 @@ pub struct Fit {
     pub model: PipeModel,
     /// M-SAC cost `R` of equation 2 (m^2).
     pub cost: f64,
+    /// Its threshold `t` (infinite for least squares).
+    pub threshold_m: f64,
     /// Points the cost ran over.
     pub points: usize,
     /// Points within the outlier threshold.
@@ -415,6 +417,8 @@ pub struct Fit {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FitSettings {
     pub loss: Loss,
+    /// Points within this of the surface are inliers for the checks.
+    pub inlier_threshold_m: f64,
     pub tolerance_m: f64,
     pub max_iterations: usize,
     pub min_points: usize,
@@ -429,6 +433,7 @@ impl FitSettings {
     pub fn from_config(c: &crate::config::FitConfig) -> Self {
         FitSettings {
             loss: Loss::Msac { t: c.outlier_threshold_m },
+            inlier_threshold_m: c.outlier_threshold_m,
             tolerance_m: c.tolerance_m,
             max_iterations: c.max_iterations,
             min_points: c.min_points,
@@ -437,6 +442,45 @@ impl FitSettings {
             min_radius_m: c.min_radius_m,
             max_radius_m: c.max_radius_m,
             max_tilt_deg: c.max_tilt_deg,
+        }
+    }
+}
+
+/// Restarts of the simplex after its first convergence (see [`fit`]).
+const MAX_RESTARTS: usize = 3;
+
+fn run_simplex(
+    pts: &FitPoints,
+    kind: ModelKind,
+    p0: [f64; 6],
+    step: f64,
+    s: &FitSettings,
+    ftol: f64,
+) -> ([f64; 6], f64, usize, usize, bool) {
+    match kind {
+        ModelKind::Cylinder => {
+            let x0 = [p0[0], p0[1], p0[2], p0[3], p0[4]];
+            let r = nelder_mead(
+                |p: &[f64; 5]| cost(pts, &PipeModel::from_params(p), s.loss),
+                x0,
+                [step; 5],
+                s.tolerance_m,
+                ftol,
+                s.max_iterations,
+            );
+            let x = [r.x[0], r.x[1], r.x[2], r.x[3], r.x[4], 0.0];
+            (x, r.f, r.iterations, r.evaluations, r.converged)
+        }
+        ModelKind::Cone => {
+            let r = nelder_mead(
+                |p: &[f64; 6]| cost(pts, &PipeModel::from_params(p), s.loss),
+                p0,
+                [step; 6],
+                s.tolerance_m,
+                ftol,
+                s.max_iterations,
+            );
+            (r.x, r.f, r.iterations, r.evaluations, r.converged)
         }
     }
 }
@@ -461,31 +505,32 @@ pub fn fit(
         Loss::LeastSquares => 1e-2,
     } * pts.len() as f64;
     let ftol = 1e-9 * scale;
-    let (model, simplex_iters, evals, converged) = match kind {
-        ModelKind::Cylinder => {
-            let x0 = [p0[0], p0[1], p0[2], p0[3], p0[4]];
-            let r = nelder_mead(
-                |p: &[f64; 5]| cost(pts, &PipeModel::from_params(p), s.loss),
-                x0,
-                [step; 5],
-                s.tolerance_m,
-                ftol,
-                s.max_iterations,
-            );
-            (PipeModel::from_params(&r.x), r.iterations, r.evaluations, r.converged)
+    // Nelder-Mead can settle on a degenerate simplex short of the minimum;
+    // restarting from the best vertex with a fresh simplex (of half the
+    // step each time) until the cost stops falling is the usual remedy.
+    let mut x = p0;
+    let mut step = step;
+    let (mut best_f, mut simplex_iters, mut evals) = (f64::INFINITY, 0usize, 0usize);
+    let mut converged = false;
+    for _attempt in 0..=MAX_RESTARTS {
+        let (xn, fval, it, ev, conv) = run_simplex(pts, kind, x, step, s, ftol);
+        simplex_iters += it;
+        evals += ev;
+        converged = conv;
+        if !conv {
+            break;
         }
-        ModelKind::Cone => {
-            let r = nelder_mead(
-                |p: &[f64; 6]| cost(pts, &PipeModel::from_params(p), s.loss),
-                p0,
-                [step; 6],
-                s.tolerance_m,
-                ftol,
-                s.max_iterations,
-            );
-            (PipeModel::from_params(&r.x), r.iterations, r.evaluations, r.converged)
+        let improved = best_f - fval > ftol;
+        if fval < best_f {
+            best_f = fval;
+            x = xn;
         }
-    };
+        if !improved {
+            break;
+        }
+        step *= 0.5;
+    }
+    let model = PipeModel::from_params(&x);
     if !converged {
         return Err(FitFailure::NoConvergence { iterations: simplex_iters });
     }
@@ -513,7 +558,7 @@ pub fn fit(
     if tilt > s.max_tilt_deg {
         return Err(FitFailure::Tilt { tilt_deg: tilt, max_deg: s.max_tilt_deg });
     }
-    let (inliers, sectors) = inlier_stats(pts, &model, s.loss);
+    let (inliers, sectors) = inlier_stats(pts, &model, s.inlier_threshold_m);
     let fraction = inliers as f64 / pts.len() as f64;
     if fraction < s.min_inlier_fraction {
         return Err(FitFailure::FewInliers { fraction, needed: s.min_inlier_fraction });
@@ -524,6 +569,10 @@ pub fn fit(
     Ok(Fit {
         kind,
         cost: cost(pts, &model, s.loss),
+        threshold_m: match s.loss {
+            Loss::Msac { t } => t,
+            Loss::LeastSquares => f64::INFINITY,
+        },
         model,
         points: pts.len(),
         inliers,
@@ -534,11 +583,7 @@ pub fn fit(
 
 /// Inlier count and the number of the 8 theta sectors (45 degrees each)
 /// that hold at least 1 % of the inliers.
-fn inlier_stats(pts: &FitPoints, model: &PipeModel, loss: Loss) -> (usize, usize) {
-    let t = match loss {
-        Loss::Msac { t } => t,
-        Loss::LeastSquares => f64::INFINITY,
-    };
+fn inlier_stats(pts: &FitPoints, model: &PipeModel, t: f64) -> (usize, usize) {
     let u = model.axis.direction();
     let left = (DVec3::NEG_X - u * u.x).normalize_or_zero();
     let up = u.cross(left).normalize_or_zero();

@@ -26,7 +26,9 @@
 //!    adjacent and internal edges (seed 000 sections 3.2 and 5.2, see
 //!    [`BlobFeatures`]).
 //! 6. A landmark's position is its blob pixel with the lowest h (seed 000
-//!    section 3.3), taken at `A`, where that ray crosses the pipe surface:
+//!    section 3.3), taken at `A`, where that ray crosses the pipe surface
+//!    (and refined to the midpoint with its nearest-in-h neighbour outside
+//!    the blob, as the edge lies between the two):
 //!    the measured point `C` lies on the branch's far wall, up to a branch
 //!    diameter beyond the opening, while `A` is the opening's near edge.
 //!    `r_m` is the measured point's distance from the axis.
@@ -37,7 +39,7 @@ use crate::config::NavConfig;
 use crate::dataset::Dataset;
 use crate::error::{CoreError, Result};
 use crate::filters::{JumpEdgeFilter, NEIGHBOURS, median_of_least_span, valid_range};
-use crate::fit::{Fit, FitFailure, FitPoints, FitSettings, ModelKind, PipeModel, fit};
+use crate::fit::{Fit, FitFailure, FitPoints, FitSettings, Loss, ModelKind, PipeModel, fit};
 use crate::frame::{Frame, channels};
 use crate::fsutil::write_json_atomic;
 use crate::track::{Track, Tracker};
@@ -59,8 +61,10 @@ pub struct ModelReport {
     pub steepness: f64,
     /// Apex distance ahead of a narrowing cone (m), else `None`.
     pub apex_m: Option<f64>,
-    /// M-SAC cost `R` of seed 000 equation 2 (m^2) over `points`.
+    /// M-SAC cost `R` of seed 000 equation 2 (m^2) over `points`, with
+    /// threshold `threshold_m`.
     pub cost: f64,
+    pub threshold_m: f64,
     pub points: usize,
     pub inliers: usize,
     pub evaluations: usize,
@@ -79,6 +83,7 @@ impl ModelReport {
             steepness: f.model.steepness,
             apex_m: f.model.apex_distance(),
             cost: f.cost,
+            threshold_m: f.threshold_m,
             points: f.points,
             inliers: f.inliers,
             evaluations: f.evaluations,
@@ -391,13 +396,21 @@ impl Navigator {
             ModelKind::Cylinder => self.warm_cylinder,
             ModelKind::Cone => self.warm_cone.or(self.warm_cylinder),
         };
+        let refine = self.cfg.fit.refine_threshold_m;
+        let fine = FitSettings { loss: Loss::Msac { t: refine }, ..self.settings };
         let mut result = Err(FitFailure::Frame("not fitted".into()));
         if let Some(init) = warm {
-            result = fit(&self.pts, kind, &init, self.cfg.fit.warm_step_m, &self.settings);
+            let s = if refine > 0.0 { &fine } else { &self.settings };
+            result = fit(&self.pts, kind, &init, self.cfg.fit.warm_step_m, s);
         }
         if result.is_err() && !matches!(result, Err(FitFailure::TooFewPoints { .. })) {
             let cold = self.cold_start();
             result = fit(&self.pts, kind, &cold, self.cfg.fit.cold_step_m, &self.settings);
+            if refine > 0.0 {
+                if let Ok(first) = &result {
+                    result = fit(&self.pts, kind, &first.model, self.cfg.fit.warm_step_m, &fine);
+                }
+            }
         }
         let slot = match kind {
             ModelKind::Cylinder => &mut self.warm_cylinder,
@@ -506,9 +519,25 @@ impl Navigator {
             };
             let Some(t) = model.ray_intersection(self.rays[best]) else { continue };
             let a = model.axis.coords(self.rays[best] * t);
+            // The edge lies between that pixel's centre and its 4-neighbour
+            // outside the blob that is lowest in h: take the midpoint,
+            // which halves the error of sampling the edge by pixels.
+            let hb = self.h_model[best];
+            let (row, col) = ((best / w) as isize, (best % w) as isize);
+            let h_out = [(-1isize, 0isize), (1, 0), (0, -1), (0, 1)]
+                .iter()
+                .filter_map(|&(dr, dc)| {
+                    let (r, c) = (row + dr, col + dc);
+                    (r >= 0 && c >= 0 && r < h as isize && c < w as isize)
+                        .then(|| r as usize * w + c as usize)
+                })
+                .filter(|&j| self.labels[j] != label && self.h_model[j] < hb)
+                .map(|j| self.h_model[j])
+                .fold(f32::NAN, f32::min);
+            let distance = if h_out.is_finite() { 0.5 * (a.h + h_out as f64) } else { a.h };
             let c = model.axis.coords(self.point(best));
             out.push(Landmark {
-                distance_m: a.h,
+                distance_m: distance,
                 theta_rad: a.theta,
                 r_m: c.r,
                 area_m2: feats.area_m2,
