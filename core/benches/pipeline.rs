@@ -1,1 +1,56 @@
-fn main() {}
+//! The whole per-frame navigation pipeline at full resolution (176 x 144,
+//! no sub-sampling), warm-started, on one core: an analytic pipe frame
+//! with a T opening at 1 m (`tofpipe_core::synth`).
+//!
+//! `cargo bench -p tofpipe-core --bench pipeline`
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use glam::DVec3;
+use std::hint::black_box;
+use tofpipe_core::camera::CameraModel;
+use tofpipe_core::config::NavConfig;
+use tofpipe_core::fit::PipeModel;
+use tofpipe_core::nav::Navigator;
+use tofpipe_core::pipe::PipeAxis;
+use tofpipe_core::synth::{Branch, SynthScene};
+
+fn bench(c: &mut Criterion) {
+    let cam = CameraModel::centred(176, 144, 8e-3, 40e-6);
+    let axis = PipeAxis { x0: 0.02, y0: -0.015, x1: 0.035, y1: -0.005, r: 0.2 };
+    let u = axis.direction();
+    let scene = SynthScene {
+        pipe: PipeModel::cylinder(axis),
+        branch: Some(Branch {
+            origin: axis.origin() + u * 1.2,
+            direction: (DVec3::X - u * u.x).normalize(),
+            radius: 0.2,
+        }),
+        end_wall_h: None,
+        albedo: 0.5,
+    };
+    // Two frames 1.2 cm apart (0.3 m/s at 25 frames/s), alternated, so each
+    // fit starts from the other frame's answer as in a run.
+    let frames = [scene.render(&cam), {
+        let mut s = scene.clone();
+        if let Some(b) = s.branch.as_mut() {
+            b.origin -= u * 0.012;
+        }
+        s.render(&cam)
+    }];
+    let mut nav = Navigator::new(&cam, NavConfig::default()).expect("navigator");
+    let mut k = 0usize;
+    for f in &frames {
+        nav.process(f, k, 0.0).expect("frame");
+        k += 1;
+    }
+    c.bench_function("nav_frame_176x144_warm", |b| {
+        b.iter(|| {
+            let out = nav.process(black_box(&frames[k % 2]), k, k as f64 * 0.04).expect("frame");
+            k += 1;
+            black_box(out.detections.landmarks.len())
+        })
+    });
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

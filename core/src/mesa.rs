@@ -123,11 +123,30 @@ fn is_known(name: &str) -> bool {
         .any(|k| k.eq_ignore_ascii_case(name))
 }
 
+/// Unit pixel rays read off a frame's calibrated `x`, `y`, `z` channels
+/// (row-major), for [`crate::nav::Navigator::from_rays`]; pixels without a
+/// usable point take the ray of the pinhole from [`estimate_camera`]. The
+/// exported vectors carry the camera's own lens calibration, which a
+/// pinhole matches only to several pixels at the image corners.
+pub fn pixel_rays(frame: &Frame) -> Result<Vec<glam::DVec3>> {
+    let (cam, _) = estimate_camera(frame)?;
+    let (x, y, z) = (frame.channel(X)?, frame.channel(Y)?, frame.channel(Z)?);
+    Ok((0..frame.width * frame.height)
+        .map(|i| {
+            let p = glam::DVec3::new(x[i] as f64, y[i] as f64, z[i] as f64);
+            if p.z > 0.0 && p.is_finite() {
+                p.normalize()
+            } else {
+                cam.pixel_ray(i % frame.width, i / frame.width)
+            }
+        })
+        .collect())
+}
+
 /// A pinhole model fitted to a frame's `x`, `y`, `z` channels by least
 /// squares per axis (`col = fx x / z + cx`, `row = fy y / z + cy`) over
-/// pixels with `z > 0`; returns it with the RMS residual in pixels. The
-/// calibrated vectors already have the lens distortion taken out, so a
-/// pinhole describes them to the residual returned.
+/// pixels with `z > 0`; returns it with the RMS residual in pixels (the
+/// lens distortion the vectors carry shows up there).
 pub fn estimate_camera(frame: &Frame) -> Result<(CameraModel, f64)> {
     let (x, y, z) = (frame.channel(X)?, frame.channel(Y)?, frame.channel(Z)?);
     let w = frame.width;
