@@ -43,6 +43,16 @@ fn bench(c: &mut Criterion) {
         nav.process(f, k, 0.0).expect("frame");
         k += 1;
     }
+    if std::env::var_os("NAV_BENCH_VERBOSE").is_some() {
+        let out = nav.process(&frames[k % 2], k, 0.0).expect("frame").detections;
+        k += 1;
+        eprintln!(
+            "cylinder evaluations {:?}, cone evaluations {:?}, points {:?}",
+            out.cylinder.as_ref().map(|m| m.evaluations),
+            out.cone.as_ref().map(|m| m.evaluations),
+            out.cone.as_ref().map(|m| m.points)
+        );
+    }
     c.bench_function("nav_frame_176x144_warm", |b| {
         b.iter(|| {
             let out = nav.process(black_box(&frames[k % 2]), k, k as f64 * 0.04).expect("frame");

@@ -186,7 +186,7 @@ pub struct FitConfig {
     /// convergence"). Not in the seed.
     pub max_iterations: usize,
     /// Simplex convergence: every vertex within this of the best, in
-    /// metres (and steepness units). 0.05 mm is far below any noise.
+    /// metres (and steepness units). 0.1 mm is far below any noise.
     pub tolerance_m: f64,
     /// Initial simplex step for a cold start (first frame, or after a
     /// failure), in metres: the size of the camera's offset from the axis
@@ -222,7 +222,7 @@ impl Default for FitConfig {
             min_cone_apex_m: SEED_MIN_CONE_APEX_M,
             min_points: 100,
             max_iterations: 4000,
-            tolerance_m: 5e-5,
+            tolerance_m: 1e-4,
             cold_step_m: 0.05,
             warm_step_m: 0.005,
             min_inlier_fraction: 0.5,

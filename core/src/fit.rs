@@ -242,6 +242,9 @@ pub fn cost(pts: &FitPoints, model: &PipeModel, loss: Loss) -> f64 {
     total
 }
 
+/// Relative cost tolerance of [`nelder_mead`], on top of its absolute one.
+pub const FTOL_REL: f64 = 1e-6;
+
 /// Outcome of one Nelder-Mead run.
 #[derive(Debug, Clone)]
 pub struct Simplex<const N: usize> {
@@ -256,7 +259,8 @@ pub struct Simplex<const N: usize> {
 /// dimension-adaptive coefficients of Gao and Han (2012), which keep the
 /// method effective in 5-6 dimensions. The initial simplex is `x0` plus
 /// `x0 + step[i] e_i`. Converged when every vertex lies within `xtol`
-/// (max norm) of the best and their costs within `ftol` of its cost.
+/// (max norm) of the best and their costs within `ftol + FTOL_REL * |f|`
+/// of its cost `f`.
 pub fn nelder_mead<const N: usize>(
     mut f: impl FnMut(&[f64; N]) -> f64,
     x0: [f64; N],
@@ -298,7 +302,9 @@ pub fn nelder_mead<const N: usize>(
                     .fold(0.0, f64::max)
             })
             .fold(0.0, f64::max);
-        if spread_x <= xtol && (fs[worst] - fs[best]).abs() <= ftol {
+        // Costs summed over f32 points carry relative noise near 1e-7, so
+        // the cost spread is also measured relative to the best cost.
+        if spread_x <= xtol && (fs[worst] - fs[best]).abs() <= ftol + FTOL_REL * fs[best].abs() {
             converged = true;
             break;
         }
@@ -419,6 +425,8 @@ pub struct FitSettings {
     pub loss: Loss,
     /// Points within this of the surface are inliers for the checks.
     pub inlier_threshold_m: f64,
+    /// Simplex restarts after the first convergence (see [`fit`]).
+    pub max_restarts: usize,
     pub tolerance_m: f64,
     pub max_iterations: usize,
     pub min_points: usize,
@@ -434,6 +442,7 @@ impl FitSettings {
         FitSettings {
             loss: Loss::Msac { t: c.outlier_threshold_m },
             inlier_threshold_m: c.outlier_threshold_m,
+            max_restarts: MAX_RESTARTS,
             tolerance_m: c.tolerance_m,
             max_iterations: c.max_iterations,
             min_points: c.min_points,
@@ -446,8 +455,9 @@ impl FitSettings {
     }
 }
 
-/// Restarts of the simplex after its first convergence (see [`fit`]).
-const MAX_RESTARTS: usize = 3;
+/// Default restarts of the simplex after its first convergence (see
+/// [`fit`]); a warm start from the previous frame makes none.
+pub const MAX_RESTARTS: usize = 3;
 
 fn run_simplex(
     pts: &FitPoints,
@@ -512,7 +522,7 @@ pub fn fit(
     let mut step = step;
     let (mut best_f, mut simplex_iters, mut evals) = (f64::INFINITY, 0usize, 0usize);
     let mut converged = false;
-    for _attempt in 0..=MAX_RESTARTS {
+    for _attempt in 0..=s.max_restarts {
         let (xn, fval, it, ev, conv) = run_simplex(pts, kind, x, step, s, ftol);
         simplex_iters += it;
         evals += ev;

@@ -400,8 +400,9 @@ impl Navigator {
         let fine = FitSettings { loss: Loss::Msac { t: refine }, ..self.settings };
         let mut result = Err(FitFailure::Frame("not fitted".into()));
         if let Some(init) = warm {
-            let s = if refine > 0.0 { &fine } else { &self.settings };
-            result = fit(&self.pts, kind, &init, self.cfg.fit.warm_step_m, s);
+            let s = if refine > 0.0 { fine } else { self.settings };
+            let s = FitSettings { max_restarts: 0, ..s };
+            result = fit(&self.pts, kind, &init, self.cfg.fit.warm_step_m, &s);
         }
         if result.is_err() && !matches!(result, Err(FitFailure::TooFewPoints { .. })) {
             let cold = self.cold_start();
