@@ -8,6 +8,7 @@ use std::process::ExitCode;
 use tofpipe_sim::output::{RenderOptions, render_dataset};
 
 mod bench;
+mod navigate;
 
 #[derive(Parser)]
 #[command(name = "tofpipe", version, about = "Time-of-flight camera simulator and evaluator for pipe-inspecting robots")]
@@ -58,6 +59,21 @@ enum Command {
         /// Segments around each pipe's circumference.
         #[arg(long, default_value_t = 256)]
         segments: usize,
+    },
+    /// Run the navigation library (pipe fit, landmarks, tracking) over a dataset.
+    Navigate {
+        /// Dataset folder (from `tofpipe render`).
+        #[arg(long)]
+        data: PathBuf,
+        /// Run folder to write detections.json and tracks.json into.
+        #[arg(long)]
+        out: PathBuf,
+        /// Navigation configuration (TOML); default: the seed 000 values.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Also write each frame's deviation image (EXR).
+        #[arg(long)]
+        debug: bool,
     },
     /// Measure rendering speed (frames and rays per second, no file writing).
     Bench {
@@ -116,6 +132,7 @@ fn run(cli: Cli) -> Result<String, String> {
             mesh.write_ply(&out).map_err(|e| e.to_string())?;
             Ok(format!("wrote {} triangles ({} segments, sagitta {:.1} um) to {}", mesh.triangles.len(), segments, mesh.sagitta_m * 1e6, out.display()))
         }
+        Command::Navigate { data, out, config, debug } => navigate::run(&data, &out, config.as_deref(), debug),
         Command::Bench { scene, camera, seconds } => bench::run(&scene, &camera, seconds),
     }
 }
