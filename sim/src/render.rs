@@ -57,6 +57,7 @@ pub struct Renderer {
     pub profile: CameraProfile,
     pub camera: CameraModel,
     pub poses: Vec<CameraPose>,
+    pub trajectory: trajectory::Trajectory,
     /// Sub-pixel rays of each pixel (camera frame), `n * n` per pixel.
     rays: Vec<DVec3>,
     /// Pixel-centre rays.
@@ -69,7 +70,8 @@ pub struct Renderer {
 impl Renderer {
     pub fn new(scene: &Scene, profile: CameraProfile) -> Result<Renderer> {
         let net = Network::build(scene)?;
-        let poses = trajectory::poses(scene, &net)?;
+        let trajectory = trajectory::trajectory(scene, &net)?;
+        let poses = trajectory.frames.clone();
         let geom = SceneGeometry::from_network(&net);
         let camera = profile.camera();
         let n = profile.sensor.subpixel_n() as usize;
@@ -86,7 +88,7 @@ impl Renderer {
             }
         }
         let centre_rays = camera.pixel_rays();
-        Ok(Renderer { net, geom, profile, camera, poses, rays, centre_rays, n_sub: n, multipath: None })
+        Ok(Renderer { net, geom, profile, camera, poses, trajectory, rays, centre_rays, n_sub: n, multipath: None })
     }
 
     /// Number of frames of the trajectory.
@@ -102,8 +104,7 @@ impl Renderer {
     pub fn pose(&self, index: usize) -> Result<CameraPose> {
         if self.poses.len() == 1 {
             let mut p = self.poses[0];
-            let fps = 10.0;
-            p.time_s = index as f64 / fps;
+            p.time_s = index as f64 / self.trajectory.fps;
             return Ok(p);
         }
         self.poses.get(index).copied().ok_or_else(|| SimError::Render(format!("frame {index} is beyond the trajectory's {} frames", self.poses.len())))

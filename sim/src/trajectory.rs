@@ -162,8 +162,49 @@ impl RoutePath {
     }
 }
 
+/// A scene's trajectory: its frames' poses, and for a route the pose at
+/// any time (the sensor's taps are captured one after another while the
+/// camera moves).
+#[derive(Debug, Clone)]
+pub struct Trajectory {
+    pub frames: Vec<CameraPose>,
+    pub fps: f64,
+    route: Option<RouteMotion>,
+}
+
+#[derive(Debug, Clone)]
+struct RouteMotion {
+    path: RoutePath,
+    start: f64,
+    speed: f64,
+    offset: DVec3,
+    mount: DQuat,
+}
+
+impl Trajectory {
+    /// The pose at time `t` (s) after the first frame. Explicit poses do not
+    /// move between frames: the nearest earlier frame's pose is returned.
+    pub fn at_time(&self, t: f64) -> CameraPose {
+        match &self.route {
+            Some(m) => {
+                let (pos, rot, place) = m.path.at(m.start + m.speed * t);
+                CameraPose { time_s: t, position: pos + rot * m.offset, rotation: (rot * m.mount).normalize(), place }
+            }
+            None => {
+                let i = self.frames.iter().rposition(|p| p.time_s <= t).unwrap_or(0);
+                CameraPose { time_s: t, ..self.frames[i] }
+            }
+        }
+    }
+}
+
 /// All poses of a scene's trajectory.
 pub fn poses(scene: &Scene, net: &Network) -> Result<Vec<CameraPose>> {
+    Ok(trajectory(scene, net)?.frames)
+}
+
+/// The trajectory of a scene.
+pub fn trajectory(scene: &Scene, net: &Network) -> Result<Trajectory> {
     let t = scene.file.trajectory.get_ref();
     let tspan = scene.file.trajectory.span();
     let mount = &t.mount;
@@ -197,7 +238,7 @@ pub fn poses(scene: &Scene, net: &Network) -> Result<Vec<CameraPose>> {
             let place = locate(net, pos, fwd).ok_or_else(|| scene.err(poses.span(), format!("trajectory.poses[{i}]: position {:?} is not inside any pipe", p.position)))?;
             out.push(CameraPose { time_s: p.time_s.unwrap_or(i as f64 / fps), position: pos, rotation: (base * mount_rot).normalize(), place });
         }
-        return Ok(out);
+        return Ok(Trajectory { frames: out, fps, route: None });
     }
     let route = t.route.as_ref().ok_or_else(|| scene.err(tspan.clone(), "trajectory needs a `route` (list of node ids) or `poses`".into()))?;
     let ids = route.get_ref();
@@ -229,12 +270,14 @@ pub fn poses(scene: &Scene, net: &Network) -> Result<Vec<CameraPose>> {
     let step = speed / fps;
     let count = ((end - start) / step + 1e-9).floor() as usize + 1;
     let off = DVec3::new(mount.offset_m[0], mount.offset_m[1], 0.0);
-    Ok((0..count)
-        .map(|i| {
-            let (pos, rot, place) = path.at(start + i as f64 * step);
-            CameraPose { time_s: i as f64 / fps, position: pos + rot * off, rotation: (rot * mount_rot).normalize(), place }
-        })
-        .collect())
+    let motion = RouteMotion { path, start, speed, offset: off, mount: mount_rot };
+    let mut traj = Trajectory { frames: Vec::new(), fps, route: Some(motion) };
+    traj.frames = (0..count).map(|i| traj.at_time(i as f64 / fps)).collect();
+    if count == 1 {
+        // A single pose stands still: repeated frames are noise draws.
+        traj.route = None;
+    }
+    Ok(traj)
 }
 
 /// The run whose interior contains `p` (nearest axis), and the node ahead

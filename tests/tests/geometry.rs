@@ -191,3 +191,23 @@ fn bend_hits_lie_on_the_torus() {
     }
     assert!(on_torus > 5000, "{on_torus}");
 }
+
+/// Poses between frames (for taps captured while the camera moves) lie on
+/// the route at speed x time, through the bend's arc too.
+#[test]
+fn pose_between_frames_moves_at_the_route_speed() {
+    let r = renderer("bend90", "ideal", &[]);
+    let (a, b) = (r.trajectory.at_time(0.0), r.trajectory.at_time(0.05));
+    // Straight part: 0.30 m/s x 0.05 s = 15 mm along +x.
+    assert!(((b.position - a.position) - DVec3::new(0.015, 0.0, 0.0)).length() < 1e-12);
+    // Far along: the camera is on the bend's arc (centre (2.9, -0.6), radius 0.6).
+    let s_arc = 0.3; // 0.3 m into the arc
+    let t = (2.9 - 0.4 + s_arc) / 0.3;
+    let p = r.trajectory.at_time(t);
+    let q = p.position - DVec3::new(2.9, -0.6, 0.0);
+    assert!((q.length() - 0.6).abs() < 1e-9, "{}", q.length());
+    // Parallel transport: the camera looks along the arc's tangent.
+    let phi = s_arc / 0.6;
+    let tangent = DVec3::new(phi.cos(), -phi.sin(), 0.0);
+    assert!((p.forward() - tangent).length() < 1e-9);
+}
