@@ -51,3 +51,55 @@ pub fn run(scenes: &[PathBuf], camera: &str, seconds: f64) -> Result<String, Str
     }
     Ok(out.trim_end().to_string())
 }
+
+/// Per-pixel noise of the one-bounce multipath range error against samples
+/// per pixel, on `straight.toml`, and the time to reach `target_mm`.
+///
+/// For each S, `draws` frames with different seeds are rendered; the
+/// per-pixel standard deviation of `range - gt.range_direct` over the draws
+/// is the noise of the estimate. Reported: its median and 95th percentile
+/// over the pixels, the time per frame, and the S (and time) at which the
+/// median reaches the target, from the 1/sqrt(S) law.
+pub fn multipath(scene: &std::path::Path, bounces: u32, spps: &[u32], draws: usize, target_mm: f64) -> Result<String, String> {
+    let scene_file = Scene::load(scene).map_err(|e| e.to_string())?;
+    let profile = CameraProfile::load("ideal", &[]).map_err(|e| e.to_string())?;
+    let mut r = Renderer::new(&scene_file, profile).map_err(|e| e.to_string())?;
+    let mut out = format!("{} threads, {} indirect bounce(s), {} draws per setting\n", rayon::current_num_threads(), bounces, draws);
+    let mut last = None;
+    for &s in spps {
+        r.multipath = Some((bounces, s));
+        let n = r.camera.len();
+        let mut sum = vec![0.0f64; n];
+        let mut sum2 = vec![0.0f64; n];
+        let t0 = Instant::now();
+        for k in 0..draws {
+            let f = r.render(0, 1000 + k as u64).map_err(|e| e.to_string())?.frame;
+            let (a, b) = (f.channel("range").map_err(|e| e.to_string())?, f.channel("gt.range_direct").map_err(|e| e.to_string())?);
+            for i in 0..n {
+                let e = (a[i] - b[i]) as f64;
+                sum[i] += e;
+                sum2[i] += e * e;
+            }
+        }
+        let per_frame = t0.elapsed().as_secs_f64() / draws as f64;
+        let m = draws as f64;
+        let mut sd: Vec<f64> = (0..n).map(|i| ((sum2[i] - sum[i] * sum[i] / m) / (m - 1.0)).max(0.0).sqrt() * 1e3).collect();
+        let mean_err = sum.iter().sum::<f64>() / (m * n as f64) * 1e3;
+        sd.sort_by(f64::total_cmp);
+        let (med, p95) = (sd[n / 2], sd[n * 95 / 100]);
+        out += &format!("S = {s:5}: {:.3} s/frame, per-pixel noise median {med:.2} mm, p95 {p95:.2} mm, mean range error {mean_err:.2} mm\n", per_frame);
+        last = Some((s, per_frame, med, p95));
+    }
+    if let Some((s, t, med, p95)) = last {
+        let s_med = s as f64 * (med / target_mm).powi(2);
+        let s_p95 = s as f64 * (p95 / target_mm).powi(2);
+        out += &format!(
+            "{target_mm} mm per-pixel noise: median pixel at S = {:.0} ({:.3} s/frame), 95 % of pixels at S = {:.0} ({:.3} s/frame), by 1/sqrt(S) from S = {s}",
+            s_med,
+            t * s_med / s as f64,
+            s_p95,
+            t * s_p95 / s as f64
+        );
+    }
+    Ok(out)
+}

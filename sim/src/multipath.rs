@@ -17,10 +17,11 @@
 //! (Mitsuba's `path` integrator with `max_depth = N + 2` computes the same
 //! quantity: Mitsuba counts the emitter vertex and the camera vertex).
 //!
-//! Sampling: the first bounce direction of each pixel's `S` samples is
-//! stratified on a `sqrt(S) x sqrt(S)` grid (or `S` strata in one dimension
-//! when S is not a square) and jittered; later bounces use independent
-//! uniforms. Every draw comes from a PCG stream seeded by (seed, frame,
+//! Sampling: the one-bounce term is estimated by two strategies (BSDF and
+//! emitter sampling) combined by multiple importance sampling, see
+//! [`indirect_pixel`]. Both are stratified over each pixel's `S` samples on
+//! a `sqrt(S) x sqrt(S)` grid (or `S` strata in one dimension when S is not
+//! a square) and jittered; later bounces use independent uniforms. Every draw comes from a PCG stream seeded by (seed, frame,
 //! pixel), so the same seed gives the same bytes. The estimate is unbiased;
 //! its standard deviation falls as `1 / sqrt(S)` (measured figures in the
 //! README).
@@ -67,9 +68,31 @@ fn cosine_dir(n: DVec3, u1: f64, u2: f64) -> DVec3 {
     (t * (r * c) + b * (r * s) + n * (1.0 - u1).max(0.0).sqrt()).normalize()
 }
 
+/// Uniform direction on the unit sphere from two uniforms.
+fn sphere_dir(u1: f64, u2: f64) -> DVec3 {
+    let z = 1.0 - 2.0 * u1;
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    let (s, c) = (TAU * u2).sin_cos();
+    DVec3::new(r * c, r * s, z)
+}
+
 /// Indirect light of one pixel whose first hit is at `x1` (normal `n1`
 /// facing the camera, albedo `rho1`, distance `d1` from the camera centre
 /// `cam`). Returns the phasor (re, im) and the DC term to add.
+///
+/// The one-bounce term (emitter -> x2 -> x1 -> camera) is estimated with two
+/// strategies combined by the balance heuristic (multiple importance
+/// sampling), because its integrand peaks where the emitter lights the wall
+/// right next to the camera (irradiance ~ 1 / d^2):
+/// * BSDF sampling: a cosine-weighted direction from `x1` finds `x2`; area
+///   pdf `p_b = cos_1 / pi * cos_2 / s^2` (s = |x1 x2|).
+/// * Emitter sampling: a uniform direction from the emitter finds `x2` (lit
+///   by construction); area pdf `p_e = cos_e / (4 pi d_2^2)`, which cancels
+///   the 1/d^2 of the irradiance: `f / p_e = 4 rho_1 rho_2 I0 G(x1, x2)`.
+///
+/// Each of the `S` samples draws one of each (both stratified over the
+/// sample index). Deeper bounces continue the BSDF path with next-event
+/// estimation at each further vertex.
 #[allow(clippy::too_many_arguments)]
 pub fn indirect_pixel(geom: &SceneGeometry, cam: DVec3, x1: DVec3, n1: DVec3, rho1: f64, d1: f64, p: &MultipathParams, rng: &mut impl Rng) -> (f64, f64, f64) {
     if p.bounces == 0 || p.samples == 0 {
@@ -80,10 +103,52 @@ pub fn indirect_pixel(geom: &SceneGeometry, cam: DVec3, x1: DVec3, n1: DVec3, rh
     let (gx, gy) = if grid * grid == s { (grid, grid) } else { (s, 1) };
     let k_phase = TAU * p.modulation_hz / crate::profile::C;
     let (mut re, mut im, mut dc) = (0.0, 0.0, 0.0);
+    let mut add = |a: f64, length: f64| {
+        let phi = k_phase * length;
+        re += a * phi.cos();
+        im -= a * phi.sin();
+        dc += a;
+    };
+    // Area pdfs of the two strategies for a point x2 with normal n2 facing
+    // x1 (and, for a lit point, the emitter).
+    let pdfs = |x2: DVec3, n2: DVec3| -> Option<(f64, f64, f64, f64)> {
+        let v = x2 - x1;
+        let s2 = v.length_squared();
+        let sd = s2.sqrt();
+        let w = v / sd;
+        let (cos1, cos2) = (n1.dot(w), -n2.dot(w));
+        let to_cam = cam - x2;
+        let d2 = to_cam.length();
+        let cos_e = n2.dot(to_cam / d2);
+        if cos1 <= 0.0 || cos2 <= 0.0 || cos_e <= 0.0 {
+            return None;
+        }
+        let pb = cos1 / std::f64::consts::PI * cos2 / s2;
+        let pe = cos_e / (2.0 * TAU * d2 * d2);
+        // Integrand (area measure): rho1/pi * rho2 I0 cos_e / d2^2 * G (without rho2, V).
+        let f = rho1 / std::f64::consts::PI * p.i0 * cos_e / (d2 * d2) * cos1 * cos2 / s2;
+        Some((pb, pe, f, sd + d2))
+    };
     for j in 0..s {
         let (sx, sy) = (j % gx, j / gx);
         let u1 = (sx as f64 + rng.random::<f64>()) / gx as f64;
         let u2 = (sy as f64 + rng.random::<f64>()) / gy as f64;
+        // Emitter sampling of the one-bounce term.
+        let v1 = (sx as f64 + rng.random::<f64>()) / gx as f64;
+        let v2 = (sy as f64 + rng.random::<f64>()) / gy as f64;
+        let we = sphere_dir(v1, v2);
+        if let Some(h) = geom.trace(cam, we, SECONDARY_TMIN_M, f64::INFINITY)
+            && let Some((pb, pe, f, len)) = pdfs(h.point, h.normal)
+        {
+            let to = x1 - h.point;
+            let dist = to.length();
+            if geom.trace(h.point, to / dist, SECONDARY_TMIN_M, dist * (1.0 - 1e-9)).is_none() {
+                let rho2 = geom.prims[h.prim].albedo;
+                add(rho2 * f / (pb + pe), d1 + len);
+            }
+        }
+        // BSDF sampling: the one-bounce term (MIS-weighted) and deeper
+        // bounces (next-event estimation at x3, x4, ...).
         let mut x = x1;
         let mut n = n1;
         let mut throughput = rho1;
@@ -99,17 +164,21 @@ pub fn indirect_pixel(geom: &SceneGeometry, cam: DVec3, x1: DVec3, n1: DVec3, rh
             length += hit.t;
             x = hit.point;
             n = hit.normal;
-            // Next-event estimation towards the point emitter at the camera.
             let to_cam = cam - x;
             let dist = to_cam.length();
             let w = to_cam / dist;
             let cos_e = n.dot(w);
             if cos_e > 0.0 && geom.trace(x, w, SECONDARY_TMIN_M, dist * (1.0 - 1e-9)).is_none() {
                 let a = throughput * p.i0 * cos_e / (dist * dist);
-                let phi = k_phase * (length + dist);
-                re += a * phi.cos();
-                im -= a * phi.sin();
-                dc += a;
+                let weight = if bounce == 0 {
+                    match pdfs(x, n) {
+                        Some((pb, pe, _, _)) => pb / (pb + pe),
+                        None => 0.0,
+                    }
+                } else {
+                    1.0
+                };
+                add(a * weight, length + dist);
             }
         }
     }

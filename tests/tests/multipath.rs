@@ -79,7 +79,7 @@ fn quadrature_error(alpha: f64) -> f64 {
 #[test]
 fn one_bounce_in_straight_pipe_matches_numerical_integral_ring_by_ring() {
     let mut r = renderer("straight", "ideal", &[]);
-    r.multipath = Some((1, 400));
+    r.multipath = Some((1, 256));
     let f = r.render(0, 11).unwrap().frame;
     let (range, direct) = (f.channel(ch::RANGE).unwrap(), f.channel(ch::GT_RANGE_DIRECT).unwrap());
     let cam = &r.camera;
@@ -90,7 +90,11 @@ fn one_bounce_in_straight_pipe_matches_numerical_integral_ring_by_ring() {
     let nrings = 24;
     let mut sum = vec![[0.0; 2]; nrings];
     let mut cnt = vec![[0usize; 2]; nrings];
-    let mut alphas = vec![[0.0; 2]; nrings];
+    // Within each ring, pixels are grouped by 0.25 degree and the quadrature
+    // is evaluated at each group's mean angle: the error is not linear in
+    // the angle near the cap's edge, so one ring-mean angle would not do.
+    let sub = 4;
+    let mut groups = vec![[vec![(0.0f64, 0usize); sub], vec![(0.0f64, 0usize); sub]]; nrings];
     for row in 0..cam.height {
         for col in 0..cam.width {
             let d = cam.pixel_ray(col, row);
@@ -100,8 +104,11 @@ fn one_bounce_in_straight_pipe_matches_numerical_integral_ring_by_ring() {
             if ring < nrings {
                 let i = row * cam.width + col;
                 sum[ring][wall] += (range[i] - direct[i]) as f64;
-                alphas[ring][wall] += alpha;
                 cnt[ring][wall] += 1;
+                let g = ((alpha / width - ring as f64) * sub as f64) as usize;
+                let e = &mut groups[ring][wall][g.min(sub - 1)];
+                e.0 += alpha;
+                e.1 += 1;
             }
         }
     }
@@ -111,23 +118,19 @@ fn one_bounce_in_straight_pipe_matches_numerical_integral_ring_by_ring() {
         for part in 0..2 {
             // Rings that reach within 0.5 deg of the cap edge are left out:
             // there the error changes by more than 20 mm per degree (the
-            // corner), so a ring's mean angle does not stand for its pixels.
+            // corner), faster than 0.25 degree groups resolve.
             let (lo, hi) = (k as f64 * width, (k + 1) as f64 * width);
             let near_edge = lo < edge + 0.5f64.to_radians() && hi > edge - 0.5f64.to_radians();
             if cnt[k][part] < 40 || near_edge {
                 continue;
             }
             let mc = sum[k][part] / cnt[k][part] as f64;
-            let alpha = alphas[k][part] / cnt[k][part] as f64;
-            // The error is smooth in alpha within a ring that does not
-            // straddle the cap edge; its value at the ring's mean angle stands
-            // for the ring average.
-            let q = quadrature_error(alpha);
+            let q = groups[k][part].iter().filter(|g| g.1 > 0).map(|g| quadrature_error(g.0 / g.1 as f64) * g.1 as f64).sum::<f64>() / cnt[k][part] as f64;
+            let alpha = groups[k][part].iter().map(|g| g.0).sum::<f64>() / cnt[k][part] as f64;
             eprintln!("ring {k} {}: alpha {:.2} deg, {} px: MC {:.2} mm, quadrature {:.2} mm", ["cap", "wall"][part], alpha.to_degrees(), cnt[k][part], mc * 1e3, q * 1e3);
-            // 1 mm: the bound. At 400 spp the ring averages of the
-            // Monte Carlo estimate scatter by ~0.2 mm (0.6 mm on the 156
-            // centre pixels, which see the bright wall next to the camera at
-            // grazing angles); the quadrature grids are good to ~0.05 mm.
+            // 1 mm: the bound. At 256 spp (BSDF and emitter sampling
+            // under MIS) ring averages of the Monte Carlo estimate scatter by
+            // ~0.1 mm; the quadrature grids are good to ~0.05 mm.
             assert!((mc - q).abs() < 1e-3, "ring {k} {part}: {mc} vs {q}");
             assert!(q > 1e-3, "multipath lengthens the range: {q}");
             worst = worst.max((mc - q).abs());
