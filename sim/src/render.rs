@@ -122,6 +122,7 @@ impl Renderer {
         let rot = pose.rotation;
         let inv = rot.inverse();
         let o = pose.position;
+        let ambiguity = self.profile.ambiguity_range_m();
         let mp = self.multipath.map(|(bounces, samples)| MultipathParams { bounces, samples: samples.div_ceil(n2 as u32).max(1), i0, modulation_hz: f });
         let mut light = LightImage::zeros(w, h);
         let mut truth = TruthImages { range: vec![0.0; w * h], depth: vec![0.0; w * h], label: vec![0.0; w * h], range_direct: vec![0.0; w * h], normal: [vec![0.0; w * h], vec![0.0; w * h], vec![0.0; w * h]] };
@@ -174,7 +175,12 @@ impl Renderer {
                     re[col] = sre * inv_n;
                     im[col] = sim * inv_n;
                     dc[col] = sdc * inv_n;
-                    trd[col] = if dre != 0.0 || dim != 0.0 { sensor::range_of_phase(sensor::phase_of(dre, dim), f) as f32 } else { 0.0 };
+                    trd[col] = match centre_hit {
+                        // One ray: the direct phase is that of 2 t exactly.
+                        Some(hit) if n2 == 1 => hit.t.rem_euclid(ambiguity) as f32,
+                        _ if dre != 0.0 || dim != 0.0 => sensor::range_of_phase(sensor::phase_of(dre, dim), f) as f32,
+                        _ => 0.0,
+                    };
                     let dcam = self.centre_rays[p];
                     // With sub-pixel rays the truth is that of the pixel centre.
                     let hit = if n2 == 1 { centre_hit } else { self.geom.trace(o, rot * dcam, NEAR_CLIP_M, f64::INFINITY) };
