@@ -211,3 +211,32 @@ fn pose_between_frames_moves_at_the_route_speed() {
     let tangent = DVec3::new(phi.cos(), -phi.sin(), 0.0);
     assert!((p.forward() - tangent).length() < 1e-9);
 }
+
+/// The camera mount: 5 cm to the right of the axis and yawed 10 degrees to
+/// the right, the axis appears 5 cm to the camera's left at the focal plane
+/// and runs leftwards by tan(10 deg) per metre: the seed's five cylinder
+/// parameters say exactly that.
+#[test]
+fn camera_mount_offset_and_yaw_show_in_the_pipe_axis_truth() {
+    let text = std::fs::read_to_string(scene_path("straight")).unwrap().replace("end_m = 0.0          # one pose", "end_m = 0.5\n[trajectory.mount]\noffset_m = [0.05, 0.0]\nyaw_deg = 10.0");
+    let r = renderer_from_text(&text, "ideal");
+    let t = tofpipe_sim::truth::frame_truth(&r.net, &r.pose(0).unwrap());
+    let a = t.pipe_axis.unwrap();
+    let yaw = 10f64.to_radians();
+    // Axis point at z = 0 in the camera frame: the camera centre is 5 cm
+    // right of the axis (before the yaw), so the axis crosses the focal
+    // plane at x = -0.05 / cos(yaw).
+    assert!((a.x0 + 0.05 / yaw.cos()).abs() < 1e-9, "{a:?}");
+    assert!(((a.x1 - a.x0) + yaw.tan()).abs() < 1e-9, "{a:?}");
+    assert!(a.y0.abs() < 1e-12 && a.y1.abs() < 1e-12);
+    // The renderer agrees: the pixel looking straight along the axis
+    // direction sees the end wall, whose distance is then 3 m along it.
+    let f = r.render(0, 1).unwrap().frame;
+    let dir = glam::DVec3::new(-yaw.sin(), 0.0, yaw.cos());
+    let (u, v) = r.camera.project(dir).unwrap();
+    let gt = f.at("gt.range", u.round() as usize, v.round() as usize).unwrap() as f64;
+    // The ray from 5 cm beside the axis, parallel to it, hits the end wall
+    // after the 3 m run (to within the pixel's 0.3 degree offset from the
+    // exact direction: < 2 mm over 3 m).
+    assert!((gt - 3.0).abs() < 2e-3, "{gt}");
+}
