@@ -255,6 +255,17 @@ pub struct LandmarkConfig {
     /// Adjacent edges at least this many times the internal ones (seed 000
     /// section 5.2: 2).
     pub min_edge_ratio: f64,
+    /// The landmark's theta is the circular mean of the model-surface
+    /// theta of its blob pixels whose h lies within this of the lowest
+    /// (its h stays that of the lowest pixel, seed 000 section 3.3). Not in
+    /// the seed, whose single lowest pixel gives 0 here. An opening's near
+    /// edge is nearly flat in h around its lowest point, so which pixel of
+    /// that edge comes out lowest jumps from frame to frame: on rendered
+    /// ideal junction frames its theta scattered by up to 35 degrees,
+    /// beyond the 23 degree tracking gate. The default 0.10 m spans the
+    /// near edge of a 0.2-0.4 m branch and gives a theta a few degrees
+    /// from the opening's centre.
+    pub theta_band_m: f64,
 }
 
 impl Default for LandmarkConfig {
@@ -266,6 +277,7 @@ impl Default for LandmarkConfig {
             min_adjacent_edge_m: SEED_MIN_ADJACENT_EDGE_M,
             max_internal_edge_m: SEED_MAX_INTERNAL_EDGE_M,
             min_edge_ratio: SEED_MIN_EDGE_RATIO,
+            theta_band_m: 0.10,
         }
     }
 }
@@ -283,6 +295,17 @@ pub struct TrackingConfig {
     /// Frames in a row a track may miss and go on (1: single-frame
     /// drop-outs).
     pub max_missed_frames: usize,
+    /// Gate against the track's predicted position rather than its last
+    /// detection. Not in the seed, whose nearest neighbour in (h, theta)
+    /// compares with the last detection (`false` here). The prediction is
+    /// h extrapolated to the frame's time along the least-squares line of
+    /// h over time of the track's last `prediction_window_frames`
+    /// detections (the last h while it has one), and the circular mean of
+    /// their thetas: the gates then bound the detection noise, not noise
+    /// plus motion plus the last detection's own noise.
+    pub predict: bool,
+    /// Detections a prediction is taken from (the most recent ones).
+    pub prediction_window_frames: usize,
 }
 
 impl Default for TrackingConfig {
@@ -292,6 +315,8 @@ impl Default for TrackingConfig {
             gate_angle_deg: SEED_GATE_ANGLE_DEG,
             confirm_frames: SEED_CONFIRM_FRAMES,
             max_missed_frames: SEED_MAX_MISSED_FRAMES,
+            predict: true,
+            prediction_window_frames: 10,
         }
     }
 }
@@ -406,11 +431,15 @@ impl NavConfig {
         non_negative("landmarks.min_adjacent_edge_m", l.min_adjacent_edge_m)?;
         positive("landmarks.max_internal_edge_m", l.max_internal_edge_m)?;
         non_negative("landmarks.min_edge_ratio", l.min_edge_ratio)?;
+        non_negative("landmarks.theta_band_m", l.theta_band_m)?;
         let t = &self.tracking;
         positive("tracking.gate_distance_m", t.gate_distance_m)?;
         positive("tracking.gate_angle_deg", t.gate_angle_deg)?;
         if t.confirm_frames == 0 {
             return Err(bad("tracking.confirm_frames", "must be at least 1"));
+        }
+        if t.prediction_window_frames == 0 {
+            return Err(bad("tracking.prediction_window_frames", "must be at least 1"));
         }
         Ok(())
     }

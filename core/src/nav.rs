@@ -26,7 +26,9 @@
 //!    adjacent and internal edges (seed 000 sections 3.2 and 5.2, see
 //!    [`BlobFeatures`]).
 //! 6. A landmark's position is its blob pixel with the lowest h (seed 000
-//!    section 3.3), taken at `A`, where that ray crosses the pipe surface
+//!    section 3.3), taken at `A`, its theta averaged over the blob's pixels
+//!    within `theta_band_m` in h of it (not in the seed; see
+//!    [`crate::config::LandmarkConfig::theta_band_m`]), where that ray crosses the pipe surface
 //!    (and refined to the midpoint with its nearest-in-h neighbour outside
 //!    the blob, as the edge lies between the two):
 //!    the measured point `C` lies on the branch's far wall, up to a branch
@@ -536,10 +538,31 @@ impl Navigator {
                 .map(|j| self.h_model[j])
                 .fold(f32::NAN, f32::min);
             let distance = if h_out.is_finite() { 0.5 * (a.h + h_out as f64) } else { a.h };
+            // Theta: circular mean over the blob's near band (see
+            // `LandmarkConfig::theta_band_m`), the single lowest pixel's
+            // theta being dominated by where along the flat near edge the
+            // pixel grid happens to fall.
+            let band = self.cfg.landmarks.theta_band_m;
+            let theta = if band > 0.0 {
+                let top = hb + band as f32;
+                let (mut s, mut c) = (0.0f64, 0.0f64);
+                for &i in &self.blob_pixels {
+                    if !(self.h_model[i] <= top) {
+                        continue;
+                    }
+                    let Some(t) = model.ray_intersection(self.rays[i]) else { continue };
+                    let th = model.axis.coords(self.rays[i] * t).theta;
+                    s += th.sin();
+                    c += th.cos();
+                }
+                if s == 0.0 && c == 0.0 { a.theta } else { s.atan2(c).rem_euclid(std::f64::consts::TAU) }
+            } else {
+                a.theta
+            };
             let c = model.axis.coords(self.point(best));
             out.push(Landmark {
                 distance_m: distance,
-                theta_rad: a.theta,
+                theta_rad: theta,
                 r_m: c.r,
                 area_m2: feats.area_m2,
                 pixels: feats.pixels,

@@ -1,8 +1,14 @@
 //! Landmark tracking and approach speed (seed 000 section 3.3).
 //!
 //! Each detection of a frame is associated with the nearest live track in
-//! `(h, theta)`, provided the change from the track's last detection is
-//! within both gates (10 cm, 23 degrees); `r` is not used, as in the seed.
+//! `(h, theta)`, provided its difference from the track's predicted
+//! position is within both gates (10 cm, 23 degrees); `r` is not used, as
+//! in the seed. The seed compares with the track's last detection
+//! (`TrackingConfig::predict = false`); by default the prediction is h
+//! extrapolated along the least-squares line of h over time of the track's
+//! recent detections, and the circular mean of their thetas, so that the
+//! gates bound one detection's noise rather than that noise twice plus
+//! the motion since the last detection (see [`Tracker::predict`]).
 //! Pairs are taken greedily in order of normalised distance
 //! `(dh / gate_h)^2 + (dtheta / gate_theta)^2`, each track and detection at
 //! most once. A detection left over starts a track. A track missing from
@@ -59,6 +65,12 @@ pub fn angle_diff(a: f64, b: f64) -> f64 {
 
 /// Least-squares slope of `y` over `x`; `None` if `x` does not vary.
 pub fn regression_slope(xy: impl Iterator<Item = (f64, f64)> + Clone) -> Option<f64> {
+    regression_line(xy).map(|(slope, _, _)| slope)
+}
+
+/// Least-squares line of `y` over `x` as `(slope, mean x, mean y)`; `None`
+/// if `x` does not vary.
+fn regression_line(xy: impl Iterator<Item = (f64, f64)> + Clone) -> Option<(f64, f64, f64)> {
     let n = xy.clone().count() as f64;
     if n < 2.0 {
         return None;
@@ -68,7 +80,7 @@ pub fn regression_slope(xy: impl Iterator<Item = (f64, f64)> + Clone) -> Option<
     let (sxy, sxx) = xy.fold((0.0, 0.0), |(a, b), (x, y)| {
         (a + (x - mx) * (y - my), b + (x - mx) * (x - mx))
     });
-    (sxx > 0.0).then(|| sxy / sxx)
+    (sxx > 0.0).then(|| (sxy / sxx, mx, my))
 }
 
 #[derive(Debug, Clone)]
@@ -91,6 +103,27 @@ impl Tracker {
         Tracker { cfg, tracks: Vec::new() }
     }
 
+    /// Where track `t` is expected at `time_s`: `(h, theta)`. Without
+    /// prediction, its last detection. With it, over the last
+    /// `prediction_window_frames` detections: h on their least-squares line
+    /// of h over time (the last h when their times do not vary), theta
+    /// their circular mean.
+    fn predict(&self, t: &Live, time_s: f64) -> Option<(f64, f64)> {
+        let last = t.points.last()?;
+        if !self.cfg.predict {
+            return Some((last.distance_m, last.theta_rad));
+        }
+        let n = t.points.len().min(self.cfg.prediction_window_frames);
+        let w = &t.points[t.points.len() - n..];
+        let h = match regression_line(w.iter().map(|p| (p.time_s, p.distance_m))) {
+            Some((slope, mx, my)) => my + slope * (time_s - mx),
+            None => last.distance_m,
+        };
+        let (s, c) = w.iter().fold((0.0, 0.0), |(s, c), p| (s + p.theta_rad.sin(), c + p.theta_rad.cos()));
+        let theta = if s == 0.0 && c == 0.0 { last.theta_rad } else { s.atan2(c) };
+        Some((h, theta))
+    }
+
     /// Feeds one frame's detections `(distance_m, theta_rad)`; returns the
     /// track id each was given.
     pub fn update(&mut self, index: usize, time_s: f64, dets: &[(f64, f64)]) -> Vec<usize> {
@@ -101,10 +134,10 @@ impl Tracker {
             if !t.alive {
                 continue;
             }
-            let Some(last) = t.points.last() else { continue };
+            let Some((ph, pth)) = self.predict(t, time_s) else { continue };
             for (di, &(h, th)) in dets.iter().enumerate() {
-                let dh = h - last.distance_m;
-                let da = angle_diff(th, last.theta_rad);
+                let dh = h - ph;
+                let da = angle_diff(th, pth);
                 if dh.abs() <= gh && da.abs() <= ga {
                     pairs.push(((dh / gh).powi(2) + (da / ga).powi(2), ti, di));
                 }
