@@ -2,7 +2,9 @@
 //! no sub-sampling), warm-started, on one core: an analytic pipe frame
 //! with a T opening at 1 m (`tofpipe_core::synth`).
 //!
-//! `cargo bench -p tofpipe-core --bench pipeline`
+//! `cargo bench -p tofpipe-core --bench pipeline` (`NAV_BENCH_CONFIG=FILE`
+//! for another configuration, `NAV_BENCH_VERBOSE=1` for the fits' cost
+//! evaluations)
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::DVec3;
@@ -37,7 +39,12 @@ fn bench(c: &mut Criterion) {
         }
         s.render(&cam)
     }];
-    let mut nav = Navigator::new(&cam, NavConfig::default()).expect("navigator");
+    // NAV_BENCH_CONFIG=FILE benches another configuration (TOML).
+    let cfg = match std::env::var_os("NAV_BENCH_CONFIG") {
+        Some(p) => NavConfig::load(std::path::Path::new(&p)).expect("config"),
+        None => NavConfig::default(),
+    };
+    let mut nav = Navigator::new(&cam, cfg).expect("navigator");
     let mut k = 0usize;
     for f in &frames {
         nav.process(f, k, 0.0).expect("frame");

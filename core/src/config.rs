@@ -176,6 +176,28 @@ pub struct FitConfig {
     pub refine_threshold_m: f64,
     /// Fit the cone (the seed's model) as well as the cylinder.
     pub cone: bool,
+    /// Fit both models on every frame. Off by default: the cone is fitted
+    /// first and the cylinder only where the cone is not used (its apex
+    /// closer than `min_cone_apex_m`, or its fit failed), which is all the
+    /// seed's model choice needs and halves the fitting time. On for the
+    /// cone-versus-cylinder cost comparison (seed 000 Figure 8), where
+    /// `detections.json` then reports both on every frame.
+    pub always_fit_both: bool,
+    /// Coarse-to-fine fitting: the simplex first runs on every
+    /// `coarse_subsample`-th fit point, then refines on all of them from
+    /// the coarse answer with the initial step `refine_step_m`. Not in the
+    /// seed; 1 disables the coarse stage. The refinement uses the same
+    /// convergence tolerance on all points, so the answer is the
+    /// full-resolution fit's; the coarse stage only does the travelling
+    /// at a fraction of the cost per evaluation. The coarse stage is
+    /// skipped when it would have fewer than `min_points` points.
+    pub coarse_subsample: usize,
+    /// Initial simplex step of the full-resolution refinement after the
+    /// coarse stage (m). 0.5 mm: the coarse answer is within that of the
+    /// full one (on ideal frames within the tolerance; with 1 cm range
+    /// noise its statistical error over 1400 points is a few tenths of a
+    /// mm), and the simplex expands if not.
+    pub refine_step_m: f64,
     /// A cone whose apex lies closer than this ahead is replaced by the
     /// cylinder fit (seed 000 section 5.2: 2 m).
     pub min_cone_apex_m: f64,
@@ -219,6 +241,9 @@ impl Default for FitConfig {
             outlier_threshold_m: SEED_OUTLIER_THRESHOLD_M,
             refine_threshold_m: 0.015,
             cone: true,
+            always_fit_both: false,
+            coarse_subsample: 16,
+            refine_step_m: 0.0005,
             min_cone_apex_m: SEED_MIN_CONE_APEX_M,
             min_points: 100,
             max_iterations: 4000,
@@ -408,6 +433,10 @@ impl NavConfig {
         positive("fit.tolerance_m", fit.tolerance_m)?;
         positive("fit.cold_step_m", fit.cold_step_m)?;
         positive("fit.warm_step_m", fit.warm_step_m)?;
+        positive("fit.refine_step_m", fit.refine_step_m)?;
+        if fit.coarse_subsample == 0 {
+            return Err(bad("fit.coarse_subsample", "must be at least 1"));
+        }
         if !(0.0..=1.0).contains(&fit.min_inlier_fraction) {
             return Err(bad("fit.min_inlier_fraction", "must lie in [0, 1]"));
         }

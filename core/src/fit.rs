@@ -509,12 +509,12 @@ pub fn fit(
     }
     let p0 = init.to_params();
     // Costs are sums over points: stop when the simplex's cost spread is
-    // below 1e-9 of the cost of every point sitting at the threshold.
-    let scale = match s.loss {
-        Loss::Msac { t } => t * t,
-        Loss::LeastSquares => 1e-2,
-    } * pts.len() as f64;
-    let ftol = 1e-9 * scale;
+    // below what moving every point by a tenth of the parameter tolerance
+    // would change (`n (tol / 10)^2`), so that the cost criterion does not
+    // keep the simplex shrinking far below `tolerance_m` (near the minimum
+    // the cost changes quadratically: an xtol of 1e-4 m is a cost change of
+    // about n 1e-8).
+    let ftol = pts.len() as f64 * (0.1 * s.tolerance_m).powi(2);
     // Nelder-Mead can settle on a degenerate simplex short of the minimum;
     // restarting from the best vertex with a fresh simplex (of half the
     // step each time) until the cost stops falling is the usual remedy.

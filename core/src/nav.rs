@@ -13,8 +13,11 @@
 //!    warm-started from the previous frame's fits, cold-started on the
 //!    camera axis otherwise (and retried cold when a warm start fails).
 //!    The cone is used unless its apex lies closer than `min_cone_apex_m`
-//!    (seed 000 section 5.2) or it failed; a frame where neither model
-//!    passes is reported as a fit failure, with no landmarks.
+//!    (seed 000 section 5.2) or it failed; the cone is fitted first and the
+//!    cylinder only then (or on every frame with `fit.always_fit_both`). A
+//!    frame where neither model passes is reported as a fit failure, with
+//!    no landmarks. Each fit runs coarse-to-fine: the simplex on every
+//!    `fit.coarse_subsample`-th point, then refined on all of them.
 //! 4. Deviation image (seed 000 Figure 2): for every valid pixel, its ray
 //!    meets the model at `A` (range `t_A`) and the measurement is `C` (range
 //!    `t_C`); the deviation is `h_C - h_A = (t_C - t_A) (ray . axis)`. An
@@ -199,6 +202,8 @@ pub struct Navigator {
     valid: Vec<bool>,
     fit_mask: Vec<bool>,
     pts: FitPoints,
+    /// Every `coarse_subsample`-th of `pts` (empty: no coarse stage).
+    coarse_pts: FitPoints,
     radial: Vec<f32>,
     dev: Vec<f32>,
     h_model: Vec<f32>,
@@ -248,6 +253,7 @@ impl Navigator {
             valid: vec![false; n],
             fit_mask: vec![false; n],
             pts: FitPoints::with_capacity(n),
+            coarse_pts: FitPoints::with_capacity(n),
             radial: Vec::with_capacity(n),
             dev: vec![f32::NAN; n],
             h_model: vec![f32::NAN; n],
@@ -331,14 +337,31 @@ impl Navigator {
             }
         }
 
-        // 3. Fits.
-        let cyl = self.fit_kind(ModelKind::Cylinder);
+        // 3. Fits: the cone first; the cylinder where the cone is not
+        // used (or always, with `always_fit_both`).
+        self.coarse_pts.clear();
+        let k = self.cfg.fit.coarse_subsample;
+        if k > 1 && self.pts.len() / k >= self.cfg.fit.min_points {
+            for i in (0..self.pts.len()).step_by(k) {
+                self.coarse_pts.push(self.pts.get(i));
+            }
+        }
+        let min_apex = self.cfg.fit.min_cone_apex_m;
         let cone = if self.cfg.fit.cone {
             Some(self.fit_kind(ModelKind::Cone))
         } else {
             None
         };
-        let min_apex = self.cfg.fit.min_cone_apex_m;
+        let cone_usable = matches!(&cone, Some(Ok(c)) if c.model.apex_distance().is_none_or(|a| a >= min_apex));
+        let cyl = if cone_usable && !self.cfg.fit.always_fit_both {
+            Err(FitFailure::Frame("not fitted: the cone is used".into()))
+        } else {
+            self.fit_kind(ModelKind::Cylinder)
+        };
+        let cyl_fitted = !(cone_usable && !self.cfg.fit.always_fit_both);
+        if !cyl_fitted {
+            self.warm_cylinder = None;
+        }
         let chosen: std::result::Result<Fit, String> = match (&cone, &cyl) {
             (Some(Ok(c)), _) if c.model.apex_distance().is_none_or(|a| a >= min_apex) => Ok(c.clone()),
             (_, Ok(c)) => Ok(c.clone()),
@@ -355,7 +378,7 @@ impl Navigator {
             model: chosen.as_ref().ok().map(ModelReport::from_fit),
             fit_failure: chosen.as_ref().err().cloned(),
             cylinder: cyl.as_ref().ok().map(ModelReport::from_fit),
-            cylinder_failure: cyl.as_ref().err().map(|e| e.to_string()),
+            cylinder_failure: if cyl_fitted { cyl.as_ref().err().map(|e| e.to_string()) } else { None },
             cone: cone.as_ref().and_then(|c| c.as_ref().ok()).map(ModelReport::from_fit),
             cone_failure: cone.as_ref().and_then(|c| c.as_ref().err()).map(|e| e.to_string()),
             blobs: 0,
@@ -395,7 +418,14 @@ impl Navigator {
     /// warm start.
     fn fit_kind(&mut self, kind: ModelKind) -> std::result::Result<Fit, FitFailure> {
         let warm = match kind {
-            ModelKind::Cylinder => self.warm_cylinder,
+            // A cylinder not fitted on the previous frame starts from this
+            // frame's cone (fitted first), as a cylinder of its radius at
+            // h = 1 m.
+            ModelKind::Cylinder => self.warm_cylinder.or_else(|| {
+                self.warm_cone.map(|c| {
+                    PipeModel::cylinder(crate::pipe::PipeAxis { r: c.radius_at(1.0), ..c.axis })
+                })
+            }),
             ModelKind::Cone => self.warm_cone.or(self.warm_cylinder),
         };
         let refine = self.cfg.fit.refine_threshold_m;
@@ -404,14 +434,15 @@ impl Navigator {
         if let Some(init) = warm {
             let s = if refine > 0.0 { fine } else { self.settings };
             let s = FitSettings { max_restarts: 0, ..s };
-            result = fit(&self.pts, kind, &init, self.cfg.fit.warm_step_m, &s);
+            result = self.staged_fit(kind, &init, self.cfg.fit.warm_step_m, &s);
         }
         if result.is_err() && !matches!(result, Err(FitFailure::TooFewPoints { .. })) {
             let cold = self.cold_start();
-            result = fit(&self.pts, kind, &cold, self.cfg.fit.cold_step_m, &self.settings);
+            result = self.staged_fit(kind, &cold, self.cfg.fit.cold_step_m, &self.settings.clone());
             if refine > 0.0 {
                 if let Ok(first) = &result {
-                    result = fit(&self.pts, kind, &first.model, self.cfg.fit.warm_step_m, &fine);
+                    let fine = FitSettings { max_restarts: 0, ..fine };
+                    result = self.staged_fit(kind, &first.model, self.cfg.fit.warm_step_m, &fine);
                 }
             }
         }
@@ -421,6 +452,28 @@ impl Navigator {
         };
         *slot = result.as_ref().ok().map(|f| f.model);
         result
+    }
+
+    /// One fit from `init`, coarse-to-fine (see
+    /// [`crate::config::FitConfig::coarse_subsample`]) when the frame has
+    /// a coarse point set: the simplex on the coarse points, then from its
+    /// answer on all points with step `refine_step_m` and no restarts. A
+    /// failed coarse stage falls back to the full fit from `init`. The
+    /// reported evaluations are those of both stages.
+    fn staged_fit(&self, kind: ModelKind, init: &PipeModel, step: f64, s: &FitSettings) -> std::result::Result<Fit, FitFailure> {
+        if self.coarse_pts.is_empty() {
+            return fit(&self.pts, kind, init, step, s);
+        }
+        match fit(&self.coarse_pts, kind, init, step, s) {
+            Ok(c) => {
+                let fine = FitSettings { max_restarts: 0, ..*s };
+                let mut r = fit(&self.pts, kind, &c.model, self.cfg.fit.refine_step_m, &fine)?;
+                r.evaluations += c.evaluations;
+                r.iterations += c.iterations;
+                Ok(r)
+            }
+            Err(_) => fit(&self.pts, kind, init, step, s),
+        }
     }
 
     /// The seed's first-frame start: a cylinder on the camera axis, with the

@@ -1,0 +1,277 @@
+//! The navigation library on rendered `ideal` frames, checked against the
+//! truth the renderer writes into `dataset.json` (issue 5, "Must show").
+//!
+//! Each test prints the figures it measured (`cargo test -p tofpipe-tests
+//! --test navigation -- --nocapture`).
+
+mod common;
+use common::*;
+use serde_json::Value;
+use std::f64::consts::PI;
+use tofpipe_core::config::NavConfig;
+use tofpipe_core::dataset::Dataset;
+use tofpipe_core::nav::{NavRun, navigate_dataset, write_run};
+use tofpipe_core::track::{Side, angle_diff, regression_slope};
+
+fn render(scene: &str, dir: &std::path::Path, frames: Option<usize>, seed: Option<u64>) -> Dataset {
+    let opts = tofpipe_sim::output::RenderOptions {
+        scene: scene_path(scene),
+        out: dir.to_path_buf(),
+        camera: "ideal".into(),
+        sets: Vec::new(),
+        frames,
+        seed,
+        previews: false,
+    };
+    tofpipe_sim::output::render_dataset(&opts, &|_, _| {}).expect("renders");
+    Dataset::open(dir).expect("dataset opens")
+}
+
+/// The navigator with both models fitted on every frame, so that the cone
+/// and the cylinder can both be compared with the truth.
+fn both_models() -> NavConfig {
+    let mut cfg = NavConfig::default();
+    cfg.fit.always_fit_both = true;
+    cfg
+}
+
+#[test]
+fn straight_pipe_fit_matches_the_truth_axis() {
+    let tmp = tempfile::tempdir().unwrap();
+    let ds = render("straight", tmp.path(), None, None);
+    let run = navigate_dataset(&ds, &both_models()).unwrap();
+    assert!(!run.detections.is_empty());
+    for (det, meta) in run.detections.iter().zip(&ds.meta.frames) {
+        let truth = meta.truth.pipe_axis.expect("straight.toml has a truth axis");
+        let model = det.model.as_ref().unwrap_or_else(|| panic!("frame {}: {:?}", det.index, det.fit_failure));
+        let cone = det.cone.as_ref().expect("cone fitted");
+        let cyl = det.cylinder.as_ref().expect("cylinder fitted");
+        for (name, m) in [("used", model), ("cone", cone), ("cylinder", cyl)] {
+            // Axis points at z = 0 and z = 1 m within 1 cm, the axis
+            // direction within 1 degree and the radius within 5 mm: the
+            // issue's figures.
+            let d0 = ((m.x0 - truth.x0).powi(2) + (m.y0 - truth.y0).powi(2)).sqrt();
+            let d1 = ((m.x1 - truth.x1).powi(2) + (m.y1 - truth.y1).powi(2)).sqrt();
+            let u = glam::DVec3::new(m.x1 - m.x0, m.y1 - m.y0, 1.0).normalize();
+            let v = glam::DVec3::new(truth.x1 - truth.x0, truth.y1 - truth.y0, 1.0).normalize();
+            let angle = u.dot(v).clamp(-1.0, 1.0).acos().to_degrees();
+            let dr = (m.r - truth.r).abs();
+            eprintln!(
+                "straight frame {} {name}: axis offsets {:.2e} m / {:.2e} m, tilt {:.2e} deg, \
+                 r error {:.2e} m, steepness {:.2e}, cost {:.3e} over {} points",
+                det.index, d0, d1, angle, dr, m.steepness, m.cost, m.points
+            );
+            assert!(d0 <= 0.01 && d1 <= 0.01, "{name}: axis offsets {d0} {d1}");
+            assert!(angle <= 1.0, "{name}: axis tilt {angle} deg");
+            assert!(dr <= 0.005, "{name}: radius {} vs {}", m.r, truth.r);
+        }
+        // The cone comes out a cylinder. Ideal frames carry no range noise
+        // beyond f32 rounding (the fit's residual is ~1e-7 m RMS), so the
+        // only "noise" in the steepness is the simplex's convergence
+        // tolerance, `fit.tolerance_m` = 1e-4 per parameter. Bound: ten
+        // times that, 1e-3, i.e. a radius change of at most 1.5 mm over the
+        // 1.5 m fitting range, a third of the 5 mm radius tolerance.
+        let tol = NavConfig::default().fit.tolerance_m;
+        assert!(cone.steepness.abs() <= 10.0 * tol, "steepness {}", cone.steepness);
+        // And the extra parameter buys nothing: the cone's cost is not
+        // below the cylinder's by more than rounding (both ~1e-10 m^2).
+        assert!(cyl.cost - cone.cost <= 1e-6, "cone {} cylinder {}", cone.cost, cyl.cost);
+    }
+}
+
+/// One truth opening of a scene: its id, theta and per-frame distance.
+struct Opening {
+    id: String,
+    theta: f64,
+    distance: Vec<Option<f64>>,
+}
+
+fn openings(ds: &Dataset) -> Vec<Opening> {
+    let mut out: Vec<Opening> = Vec::new();
+    for (i, f) in ds.meta.frames.iter().enumerate() {
+        for l in &f.truth.landmarks {
+            let k = match out.iter().position(|o| o.id == l.id) {
+                Some(k) => k,
+                None => {
+                    out.push(Opening { id: l.id.clone(), theta: l.theta_rad, distance: vec![None; ds.len()] });
+                    out.len() - 1
+                }
+            };
+            out[k].distance[i] = Some(l.distance_m);
+        }
+    }
+    out
+}
+
+fn check_junction(scene: &str, expected_openings: usize) {
+    let tmp = tempfile::tempdir().unwrap();
+    let ds = render(scene, tmp.path(), None, None);
+    let run: NavRun = navigate_dataset(&ds, &NavConfig::default()).unwrap();
+    let ops = openings(&ds);
+    assert_eq!(ops.len(), expected_openings, "{scene}: truth openings");
+    // Detections are matched to openings by side, so the test needs the
+    // openings on different sides.
+    let sides: Vec<Side> = ops.iter().map(|o| Side::of_theta(o.theta)).collect();
+    for (a, sa) in sides.iter().enumerate() {
+        assert!(sides[a + 1..].iter().all(|sb| sb != sa), "{scene}: two openings on one side");
+    }
+    let confirmed: Vec<_> = run.tracks.iter().filter(|t| t.confirmed).collect();
+    for (o, &side) in ops.iter().zip(&sides) {
+        // Detection rate and range error in the issue's 0.7-1.5 m window.
+        let mut window = 0usize;
+        let mut found = 0usize;
+        let mut worst = 0.0f64;
+        for (i, det) in run.detections.iter().enumerate() {
+            let Some(d) = o.distance[i] else { continue };
+            if !(0.7..=1.5).contains(&d) {
+                continue;
+            }
+            window += 1;
+            let mine: Vec<_> = det.landmarks.iter().filter(|l| Side::of_theta(l.theta_rad) == side).collect();
+            // One opening per side, so at most one detection on its side.
+            assert!(mine.len() <= 1, "{scene} frame {i}: {} detections on {side:?}", mine.len());
+            if let Some(l) = mine.first() {
+                found += 1;
+                let e = l.distance_m - d;
+                worst = worst.max(e.abs());
+                // 3 cm: the issue's range tolerance.
+                assert!(e.abs() <= 0.03, "{scene} frame {i} {}: distance {} vs truth {d}", o.id, l.distance_m);
+            }
+        }
+        assert!(window >= 10, "{scene} {}: only {window} frames in 0.7-1.5 m", o.id);
+        let rate = found as f64 / window as f64;
+        // At least 95 %: the issue's detection rate.
+        assert!(rate >= 0.95, "{scene} {}: detected in {found} of {window} frames", o.id);
+
+        // Exactly one confirmed track on the opening's side.
+        let tracks: Vec<_> = confirmed.iter().filter(|t| t.side == side).collect();
+        assert_eq!(tracks.len(), 1, "{scene} {}: confirmed tracks {:#?}", o.id, run.tracks);
+        let t = tracks[0];
+        // Its detections all belong to this opening (theta on its side,
+        // within the 23 degree gate of the opening's truth theta).
+        for p in &t.frames {
+            let da = angle_diff(p.theta_rad, o.theta).abs();
+            assert!(da <= 23f64.to_radians(), "{scene} {}: frame {} theta {}", o.id, p.index, p.theta_rad);
+        }
+        // Approach speed: the truth is the regression of the truth
+        // distances on time over the same frames (no figure hard-coded);
+        // within 5 %, the issue's tolerance.
+        let frames = &ds.meta.frames;
+        let truth_pts: Vec<(f64, f64)> = t
+            .frames
+            .iter()
+            .filter_map(|p| {
+                let i = frames.iter().position(|m| m.index == p.index)?;
+                o.distance[i].map(|d| (frames[i].time_s, d))
+            })
+            .collect();
+        assert_eq!(truth_pts.len(), t.frames.len());
+        let v_truth = -regression_slope(truth_pts.iter().copied()).expect("truth speed");
+        let v = t.speed_mps.expect("track speed");
+        let rel = (v - v_truth) / v_truth;
+        eprintln!(
+            "{scene} {} ({side:?}): detected in {found}/{window} frames at 0.7-1.5 m ({:.1} %), \
+             worst range error {:.1} mm; track {} over {} frames ({}..{}); speed {v:.4} m/s vs truth \
+             {v_truth:.4} m/s ({:+.2} %)",
+            o.id,
+            100.0 * rate,
+            1000.0 * worst,
+            t.track_id,
+            t.frames.len(),
+            t.frames[0].index,
+            t.frames.last().unwrap().index,
+            100.0 * rel
+        );
+        assert!(rel.abs() <= 0.05, "{scene} {}: speed {v} vs truth {v_truth}", o.id);
+    }
+    // And no confirmed track that is not one of the openings.
+    assert_eq!(confirmed.len(), ops.len(), "{scene}: confirmed tracks {:#?}", confirmed);
+}
+
+#[test]
+fn y_junction_one_track_detection_rate_range_and_speed() {
+    check_junction("y_junction", 1);
+}
+
+#[test]
+fn t_junction_one_track_per_opening_detection_rate_range_and_speed() {
+    check_junction("t_junction", 2);
+}
+
+fn number(v: &Value, key: &str, ctx: &str) -> f64 {
+    v.get(key).and_then(Value::as_f64).unwrap_or_else(|| panic!("{ctx}: {key} is not a number in {v}"))
+}
+
+fn integer(v: &Value, key: &str, ctx: &str) -> u64 {
+    v.get(key).and_then(Value::as_u64).unwrap_or_else(|| panic!("{ctx}: {key} is not an integer in {v}"))
+}
+
+/// `tofpipe navigate` (`eval/src/navigate.rs`: default config,
+/// `navigate_dataset`, `write_run`) writes JSON of the issue's shape.
+#[test]
+fn navigate_output_has_the_issues_shape() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    // Seeded; 34 frames: the T junction's openings are detected from
+    // frame 23 on, enough for confirmed tracks.
+    let ds = render("t_junction", &data, Some(34), Some(11));
+    let run = navigate_dataset(&ds, &NavConfig::default()).unwrap();
+    let out = tmp.path().join("run");
+    write_run(&out, &run, false).unwrap();
+
+    let read = |name: &str| -> Value {
+        serde_json::from_slice(&std::fs::read(out.join(name)).expect(name)).expect("valid JSON")
+    };
+    let det = read("detections.json");
+    let det = det.as_array().expect("detections.json is an array");
+    assert_eq!(det.len(), ds.len());
+    let mut landmarks = 0;
+    for (i, f) in det.iter().enumerate() {
+        let ctx = format!("detections[{i}]");
+        assert_eq!(integer(f, "index", &ctx), ds.meta.frames[i].index as u64);
+        assert!((number(f, "time_s", &ctx) - ds.meta.frames[i].time_s).abs() < 1e-9);
+        let m = f.get("model").unwrap_or_else(|| panic!("{ctx}: no model"));
+        let m = m.as_object().unwrap_or_else(|| panic!("{ctx}: ideal frames fit, model {m}"));
+        let kind = m["kind"].as_str().expect("kind");
+        assert!(kind == "cone" || kind == "cylinder", "{ctx}: kind {kind}");
+        let mv = Value::Object(m.clone());
+        for p in ["x0", "y0", "x1", "y1", "r", "steepness", "cost"] {
+            number(&mv, p, &ctx);
+        }
+        if kind == "cylinder" {
+            assert_eq!(number(&mv, "steepness", &ctx), 0.0);
+        }
+        for l in f["landmarks"].as_array().expect("landmarks array") {
+            landmarks += 1;
+            for k in ["distance_m", "theta_rad", "r_m", "area_m2"] {
+                assert!(number(l, k, &ctx).is_finite());
+            }
+            let th = number(l, "theta_rad", &ctx);
+            assert!((0.0..2.0 * PI).contains(&th), "{ctx}: theta {th}");
+            assert!(integer(l, "pixels", &ctx) >= 20);
+        }
+    }
+    assert!(landmarks > 0);
+
+    let tracks = read("tracks.json");
+    let tracks = tracks.as_array().expect("tracks.json is an array");
+    assert!(tracks.iter().filter(|t| t["confirmed"] == Value::Bool(true)).count() == 2, "{tracks:?}");
+    for (k, t) in tracks.iter().enumerate() {
+        let ctx = format!("tracks[{k}]");
+        integer(t, "track_id", &ctx);
+        let side = t["side"].as_str().expect("side");
+        assert!(side == "left" || side == "right", "{ctx}: side {side}");
+        assert!(t["confirmed"].is_boolean());
+        let frames = t["frames"].as_array().expect("frames array");
+        assert!(!frames.is_empty());
+        for p in frames {
+            integer(p, "index", &ctx);
+            for key in ["time_s", "distance_m", "theta_rad"] {
+                number(p, key, &ctx);
+            }
+        }
+        // A speed needs two detections at distinct times; null otherwise.
+        let s = &t["speed_mps"];
+        assert!(s.is_f64() || (s.is_null() && frames.len() < 2), "{ctx}: speed {s}");
+    }
+}
