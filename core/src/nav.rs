@@ -608,7 +608,13 @@ impl Navigator {
                     s += th.sin();
                     c += th.cos();
                 }
-                if s == 0.0 && c == 0.0 { a.theta } else { s.atan2(c).rem_euclid(std::f64::consts::TAU) }
+                if s == 0.0 && c == 0.0 {
+                    a.theta
+                } else {
+                    // rem_euclid of a tiny negative angle rounds to TAU.
+                    let th = s.atan2(c).rem_euclid(std::f64::consts::TAU);
+                    if th >= std::f64::consts::TAU { 0.0 } else { th }
+                }
             } else {
                 a.theta
             };
