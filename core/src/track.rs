@@ -261,6 +261,33 @@ mod tests {
     }
 
     #[test]
+    fn prediction_holds_a_track_whose_theta_jitters_beyond_the_gate() {
+        // Theta steady at 3.0 rad for 4 frames, then alternating +-15
+        // degrees about it: 30 degrees between consecutive detections
+        // (over the 23 degree gate), at most 15 plus a few from their mean.
+        // At 0.3 m/s and 10 frames/s, with a drop-out every 6th frame. (A
+        // track's first two detections have no mean to be compared with:
+        // the prediction cannot absorb a jump beyond the gate there.)
+        let run = |predict: bool| {
+            let cfg = TrackingConfig { predict, ..TrackingConfig::default() };
+            let mut tr = Tracker::new(cfg);
+            for f in 0..40usize {
+                let t = f as f64 / 10.0;
+                let jitter: f64 = if f < 4 { 0.0 } else if f % 2 == 0 { 15.0 } else { -15.0 };
+                let th = 3.0 + jitter.to_radians();
+                let dets = if f % 6 == 5 { vec![] } else { vec![(2.0 - 0.3 * t, th)] };
+                tr.update(f, t, &dets);
+            }
+            tr.tracks()
+        };
+        let t = run(true);
+        assert_eq!(t.len(), 1, "{t:?}");
+        assert!((t[0].speed_mps.unwrap() - 0.3).abs() < 1e-9);
+        // The seed's comparison with the last detection splits it.
+        assert!(run(false).len() > 1);
+    }
+
+    #[test]
     fn gates_split_tracks() {
         let mut tr = Tracker::new(TrackingConfig::default());
         // A jump of 11 cm (> 10 cm gate) starts a new track; a jump of 22
