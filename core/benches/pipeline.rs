@@ -2,7 +2,9 @@
 //! no sub-sampling), warm-started, on one core: an analytic pipe frame
 //! with a T opening at 1 m (`tofpipe_core::synth`).
 //!
-//! `cargo bench -p tofpipe-core --bench pipeline`
+//! `cargo bench -p tofpipe-core --bench pipeline` (`NAV_BENCH_CONFIG=FILE`
+//! for another configuration, `NAV_BENCH_VERBOSE=1` for the fits' cost
+//! evaluations, `NAV_BENCH_CPU=N` for CPU time per frame over N frames)
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::DVec3;
@@ -37,7 +39,12 @@ fn bench(c: &mut Criterion) {
         }
         s.render(&cam)
     }];
-    let mut nav = Navigator::new(&cam, NavConfig::default()).expect("navigator");
+    // NAV_BENCH_CONFIG=FILE benches another configuration (TOML).
+    let cfg = match std::env::var_os("NAV_BENCH_CONFIG") {
+        Some(p) => NavConfig::load(std::path::Path::new(&p)).expect("config"),
+        None => NavConfig::default(),
+    };
+    let mut nav = Navigator::new(&cam, cfg).expect("navigator");
     let mut k = 0usize;
     for f in &frames {
         nav.process(f, k, 0.0).expect("frame");
@@ -52,6 +59,26 @@ fn bench(c: &mut Criterion) {
             out.cone.as_ref().map(|m| m.evaluations),
             out.cone.as_ref().map(|m| m.points)
         );
+    }
+    // On a loaded machine wall time overstates the work: NAV_BENCH_CPU=N
+    // also runs N frames and reports this thread's CPU time per frame
+    // (Linux: utime + stime of /proc/thread-self/stat, 10 ms ticks).
+    if let Some(n) = std::env::var("NAV_BENCH_CPU").ok().and_then(|v| v.parse::<usize>().ok()) {
+        let ticks = || -> Option<f64> {
+            let s = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
+            let rest = &s[s.rfind(')')? + 2..];
+            let f: Vec<&str> = rest.split_whitespace().collect();
+            Some(f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?)
+        };
+        let (t0, w0) = (ticks(), std::time::Instant::now());
+        for _ in 0..n {
+            black_box(nav.process(&frames[k % 2], k, k as f64 * 0.04).expect("frame"));
+            k += 1;
+        }
+        let wall = w0.elapsed().as_secs_f64() / n as f64;
+        if let (Some(a), Some(b)) = (t0, ticks()) {
+            eprintln!("{n} frames: CPU {:.2} ms/frame, wall {:.2} ms/frame", (b - a) * 10.0 / n as f64, wall * 1e3);
+        }
     }
     c.bench_function("nav_frame_176x144_warm", |b| {
         b.iter(|| {

@@ -176,6 +176,28 @@ pub struct FitConfig {
     pub refine_threshold_m: f64,
     /// Fit the cone (the seed's model) as well as the cylinder.
     pub cone: bool,
+    /// Fit both models on every frame. Off by default: the cone is fitted
+    /// first and the cylinder only where the cone is not used (its apex
+    /// closer than `min_cone_apex_m`, or its fit failed), which is all the
+    /// seed's model choice needs and halves the fitting time. On for the
+    /// cone-versus-cylinder cost comparison (seed 000 Figure 8), where
+    /// `detections.json` then reports both on every frame.
+    pub always_fit_both: bool,
+    /// Coarse-to-fine fitting: the simplex first runs on every
+    /// `coarse_subsample`-th fit point, then refines on all of them from
+    /// the coarse answer with the initial step `refine_step_m`. Not in the
+    /// seed; 1 disables the coarse stage. The refinement uses the same
+    /// convergence tolerance on all points, so the answer is the
+    /// full-resolution fit's; the coarse stage only does the travelling
+    /// at a fraction of the cost per evaluation. The coarse stage is
+    /// skipped when it would have fewer than `min_points` points.
+    pub coarse_subsample: usize,
+    /// Initial simplex step of the full-resolution refinement after the
+    /// coarse stage (m). 0.5 mm: the coarse answer is within that of the
+    /// full one (on ideal frames within the tolerance; with 1 cm range
+    /// noise its statistical error over 1400 points is a few tenths of a
+    /// mm), and the simplex expands if not.
+    pub refine_step_m: f64,
     /// A cone whose apex lies closer than this ahead is replaced by the
     /// cylinder fit (seed 000 section 5.2: 2 m).
     pub min_cone_apex_m: f64,
@@ -219,6 +241,9 @@ impl Default for FitConfig {
             outlier_threshold_m: SEED_OUTLIER_THRESHOLD_M,
             refine_threshold_m: 0.015,
             cone: true,
+            always_fit_both: false,
+            coarse_subsample: 16,
+            refine_step_m: 0.0005,
             min_cone_apex_m: SEED_MIN_CONE_APEX_M,
             min_points: 100,
             max_iterations: 4000,
@@ -255,6 +280,17 @@ pub struct LandmarkConfig {
     /// Adjacent edges at least this many times the internal ones (seed 000
     /// section 5.2: 2).
     pub min_edge_ratio: f64,
+    /// The landmark's theta is the circular mean of the model-surface
+    /// theta of its blob pixels whose h lies within this of the lowest
+    /// (its h stays that of the lowest pixel, seed 000 section 3.3). Not in
+    /// the seed, whose single lowest pixel gives 0 here. An opening's near
+    /// edge is nearly flat in h around its lowest point, so which pixel of
+    /// that edge comes out lowest jumps from frame to frame: on rendered
+    /// ideal junction frames its theta scattered by up to 35 degrees,
+    /// beyond the 23 degree tracking gate. The default 0.10 m spans the
+    /// near edge of a 0.2-0.4 m branch and gives a theta a few degrees
+    /// from the opening's centre.
+    pub theta_band_m: f64,
 }
 
 impl Default for LandmarkConfig {
@@ -266,6 +302,7 @@ impl Default for LandmarkConfig {
             min_adjacent_edge_m: SEED_MIN_ADJACENT_EDGE_M,
             max_internal_edge_m: SEED_MAX_INTERNAL_EDGE_M,
             min_edge_ratio: SEED_MIN_EDGE_RATIO,
+            theta_band_m: 0.10,
         }
     }
 }
@@ -283,6 +320,17 @@ pub struct TrackingConfig {
     /// Frames in a row a track may miss and go on (1: single-frame
     /// drop-outs).
     pub max_missed_frames: usize,
+    /// Gate against the track's predicted position rather than its last
+    /// detection. Not in the seed, whose nearest neighbour in (h, theta)
+    /// compares with the last detection (`false` here). The prediction is
+    /// h extrapolated to the frame's time along the least-squares line of
+    /// h over time of the track's last `prediction_window_frames`
+    /// detections (the last h while it has one), and the circular mean of
+    /// their thetas: the gates then bound the detection noise, not noise
+    /// plus motion plus the last detection's own noise.
+    pub predict: bool,
+    /// Detections a prediction is taken from (the most recent ones).
+    pub prediction_window_frames: usize,
 }
 
 impl Default for TrackingConfig {
@@ -292,6 +340,8 @@ impl Default for TrackingConfig {
             gate_angle_deg: SEED_GATE_ANGLE_DEG,
             confirm_frames: SEED_CONFIRM_FRAMES,
             max_missed_frames: SEED_MAX_MISSED_FRAMES,
+            predict: true,
+            prediction_window_frames: 10,
         }
     }
 }
@@ -383,6 +433,10 @@ impl NavConfig {
         positive("fit.tolerance_m", fit.tolerance_m)?;
         positive("fit.cold_step_m", fit.cold_step_m)?;
         positive("fit.warm_step_m", fit.warm_step_m)?;
+        positive("fit.refine_step_m", fit.refine_step_m)?;
+        if fit.coarse_subsample == 0 {
+            return Err(bad("fit.coarse_subsample", "must be at least 1"));
+        }
         if !(0.0..=1.0).contains(&fit.min_inlier_fraction) {
             return Err(bad("fit.min_inlier_fraction", "must lie in [0, 1]"));
         }
@@ -406,11 +460,15 @@ impl NavConfig {
         non_negative("landmarks.min_adjacent_edge_m", l.min_adjacent_edge_m)?;
         positive("landmarks.max_internal_edge_m", l.max_internal_edge_m)?;
         non_negative("landmarks.min_edge_ratio", l.min_edge_ratio)?;
+        non_negative("landmarks.theta_band_m", l.theta_band_m)?;
         let t = &self.tracking;
         positive("tracking.gate_distance_m", t.gate_distance_m)?;
         positive("tracking.gate_angle_deg", t.gate_angle_deg)?;
         if t.confirm_frames == 0 {
             return Err(bad("tracking.confirm_frames", "must be at least 1"));
+        }
+        if t.prediction_window_frames == 0 {
+            return Err(bad("tracking.prediction_window_frames", "must be at least 1"));
         }
         Ok(())
     }
