@@ -14,8 +14,12 @@ use tofpipe_core::nav::{NavRun, navigate_dataset, write_run};
 use tofpipe_core::track::{Side, angle_diff, regression_slope};
 
 fn render(scene: &str, dir: &std::path::Path, frames: Option<usize>, seed: Option<u64>) -> Dataset {
+    render_path(&scene_path(scene), dir, frames, seed)
+}
+
+fn render_path(scene: &std::path::Path, dir: &std::path::Path, frames: Option<usize>, seed: Option<u64>) -> Dataset {
     let opts = tofpipe_sim::output::RenderOptions {
-        scene: scene_path(scene),
+        scene: scene.to_path_buf(),
         out: dir.to_path_buf(),
         camera: "ideal".into(),
         sets: Vec::new(),
@@ -38,8 +42,29 @@ fn both_models() -> NavConfig {
 #[test]
 fn straight_pipe_fit_matches_the_truth_axis() {
     let tmp = tempfile::tempdir().unwrap();
-    let ds = render("straight", tmp.path(), None, None);
-    let run = navigate_dataset(&ds, &both_models()).unwrap();
+    let ds = render("straight", &tmp.path().join("on_axis"), None, None);
+    check_straight(&ds);
+}
+
+/// The same with the camera 4 cm right and 3 cm up of the axis, yawed 4 and
+/// pitched 3 degrees: the first frame's fit starts on the camera axis, off
+/// the truth, and must find it.
+#[test]
+fn straight_pipe_fit_finds_an_axis_off_the_camera_axis() {
+    let tmp = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(scene_path("straight")).unwrap().replace(
+        "end_m = 0.0          # one pose",
+        "end_m = 0.2\n[trajectory.mount]\noffset_m = [0.04, -0.03]\nyaw_deg = 4.0\npitch_deg = -3.0",
+    );
+    let scene = tmp.path().join("straight_offset.toml");
+    std::fs::write(&scene, text).unwrap();
+    let ds = render_path(&scene, &tmp.path().join("ds"), None, None);
+    assert_eq!(ds.len(), 7);
+    check_straight(&ds);
+}
+
+fn check_straight(ds: &Dataset) {
+    let run = navigate_dataset(ds, &both_models()).unwrap();
     assert!(!run.detections.is_empty());
     for (det, meta) in run.detections.iter().zip(&ds.meta.frames) {
         let truth = meta.truth.pipe_axis.expect("straight.toml has a truth axis");
