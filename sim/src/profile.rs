@@ -27,7 +27,11 @@ use tofpipe_core::camera::{CameraModel, Distortion};
 pub const C: f64 = 299_792_458.0;
 
 /// Profiles compiled into the binary, by name.
-pub const BUILTIN: &[(&str, &str)] = &[("ideal", include_str!("../profiles/ideal.toml"))];
+pub const BUILTIN: &[(&str, &str)] = &[
+    ("ideal", include_str!("../profiles/ideal.toml")),
+    ("sr3000", include_str!("../profiles/sr3000.toml")),
+    ("sr4000", include_str!("../profiles/sr4000.toml")),
+];
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -174,12 +174,18 @@ impl Renderer {
     pub fn render(&self, index: usize, _seed: u64) -> Result<Rendered> {
         let pose = self.pose(index)?;
         let (light, t) = self.render_light(&pose);
-        let out = sensor::read_out(&self.profile.sensor, self.profile.modulation_hz, &light);
+        let out = sensor::read_out(&self.profile.sensor, self.profile.modulation_hz, &self.camera, &light, _seed, index as u64);
         let (w, h) = (self.camera.width, self.camera.height);
         let mut frame = Frame::new(w, h);
         frame.insert(channels::RANGE, out.range)?;
         frame.insert(channels::AMPLITUDE, out.amplitude)?;
         frame.insert(channels::INTENSITY, out.intensity)?;
+        frame.insert(channels::CONFIDENCE, out.confidence)?;
+        if let Some(taps) = out.taps {
+            for (k, t) in taps.into_iter().enumerate() {
+                frame.insert(&format!("tap{k}"), t)?;
+            }
+        }
         frame.insert(channels::GT_RANGE, t.range)?;
         frame.insert(channels::GT_DEPTH, t.depth)?;
         frame.insert(channels::GT_LABEL, t.label)?;

@@ -1,5 +1,5 @@
 //! The sensor model: how the light that reaches each pixel becomes the
-//! camera's `range`, `amplitude` and `intensity`.
+//! camera's `range`, `amplitude`, `intensity` and `confidence`.
 //!
 //! The renderer hands over a [`LightImage`]: per pixel the received light as
 //! a complex phasor at the modulation frequency, `sum over paths of
@@ -7,76 +7,119 @@
 //! leg included), plus the total (non-modulated, DC) light. Range, amplitude
 //! and intensity come only from demodulating that signal, as the camera does.
 //!
-//! Each defect sits under `sensor.<name>` with an `enabled` switch. With all
-//! defects off (the `ideal` profile) demodulation is exact:
+//! The chain, one concept per file, in the order the light meets it:
+//!
+//! 1. [`vignetting`]: emitter radiation pattern (own light) and, after
+//!    [`radiometry`]'s ambient light is added, lens fall-off;
+//! 2. [`psf`]: scattering in the lens and sensor (seed 000 eq. 1);
+//! 3. [`fpn`]: per-pixel response gain and range offset;
+//! 4. [`radiometry`]: light to electrons, the tap offset `B` and amplitude `A`;
+//! 5. [`taps`]: the four correlation samples, with the harmonics that cause
+//!    wiggling;
+//! 6. [`noise`]: shot and read noise, full-well saturation, ADC;
+//! 7. [`taps`] again: demodulation; [`confidence`]: flags and grading.
+//!
+//! [`capture`] holds the settings the renderer carries out (sub-pixel rays,
+//! multipath, motion). Each defect sits under `sensor.<name>` with an
+//! `enabled` switch. With all defects off (the `ideal` profile, and
+//! `SensorConfig::default()`) demodulation is exact:
 //! `range = c * mod(-arg C, 2 pi) / (4 pi f)`, `amplitude = |C|`,
-//! `intensity = DC + ambient`.
+//! `intensity = DC + ambient`. The model, its equations and the noise-law
+//! derivation are written up in `sim/SENSOR.md`.
+//!
+//! | key | meaning |
+//! |---|---|
+//! | `sensor.radiometry.*` | light -> electrons -> counts ([`radiometry::Radiometry`]) |
+//! | `sensor.ambient.*` | ambient light ([`radiometry::Ambient`]) |
+//! | `sensor.emitter_pattern.*` | emitter `cos^n` ([`vignetting::EmitterPattern`]) |
+//! | `sensor.vignetting.*` | lens fall-off `cos^n` ([`vignetting::Vignetting`]) |
+//! | `sensor.psf.*` | PSF scattering ([`psf::Psf`]) |
+//! | `sensor.fpn.*` | fixed-pattern offsets and gains ([`fpn::Fpn`]) |
+//! | `sensor.wiggling.*` | correlation harmonics ([`taps::Wiggling`]) |
+//! | `sensor.noise.*` | shot and read noise ([`noise::Noise`]) |
+//! | `sensor.saturation.*` | full well ([`noise::Saturation`]) |
+//! | `sensor.quantization.*` | ADC ([`noise::Quantization`]) |
+//! | `sensor.confidence.*` | dark gate, grading ([`confidence::Confidence`]) |
+//! | `sensor.subpixel.*`, `sensor.multipath.*`, `sensor.motion.*` | renderer side ([`capture`]) |
+//! | `sensor.write_taps` | also deliver the four taps (counts) as channels `tap0..tap3` |
+
+pub mod capture;
+pub mod confidence;
+pub mod fpn;
+pub mod noise;
+pub mod psf;
+pub mod radiometry;
+mod readout;
+pub mod taps;
+#[cfg(test)]
+mod tests;
+pub mod vignetting;
+
+pub use capture::{Motion, Multipath, Subpixel};
+pub use confidence::Confidence;
+pub use fpn::Fpn;
+pub use noise::{Noise, Quantization, Saturation};
+pub use psf::Psf;
+pub use radiometry::{Ambient, Radiometry};
+pub use readout::{Sensor, read_out};
+pub use taps::Wiggling;
+pub use vignetting::{EmitterPattern, Vignetting};
 
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
 
-/// Ambient (non-modulated) light added to every pixel.
-///
-/// | key | unit | default |
-/// |---|---|---|
-/// | `enabled` | | false |
-/// | `level` | amplitude units | 0.0 |
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-#[serde(deny_unknown_fields, default)]
-pub struct Ambient {
-    pub enabled: bool,
-    pub level: f64,
-}
-
-/// n x n sub-pixel rays per pixel, summed as phasors (mixed pixels at jump
-/// edges come out of this).
-///
-/// | key | unit | default |
-/// |---|---|---|
-/// | `enabled` | | false |
-/// | `n` | rays per side | 1 |
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct Subpixel {
-    pub enabled: bool,
-    pub n: u32,
-}
-
-impl Default for Subpixel {
-    fn default() -> Self {
-        Subpixel { enabled: false, n: 1 }
-    }
-}
-
-/// The `[sensor]` table of a camera profile.
+/// The `[sensor]` table of a camera profile. `Default` is the ideal camera:
+/// every defect off, every radiometric factor 1.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct SensorConfig {
+    pub radiometry: Radiometry,
     pub ambient: Ambient,
+    pub emitter_pattern: EmitterPattern,
+    pub vignetting: Vignetting,
+    pub psf: Psf,
+    pub fpn: Fpn,
+    pub wiggling: Wiggling,
+    pub noise: Noise,
+    pub saturation: Saturation,
+    pub quantization: Quantization,
+    pub confidence: Confidence,
     pub subpixel: Subpixel,
+    pub multipath: Multipath,
+    pub motion: Motion,
+    pub write_taps: bool,
 }
 
 impl SensorConfig {
     /// Checks the values; the message names the key.
     pub fn validate(&self) -> Result<(), String> {
-        if self.subpixel.n == 0 || self.subpixel.n > 16 {
-            return Err(format!(
-                "sensor.subpixel.n = {} must be 1..=16",
-                self.subpixel.n
-            ));
-        }
-        if !(self.ambient.level.is_finite() && self.ambient.level >= 0.0) {
-            return Err(format!(
-                "sensor.ambient.level = {} must be >= 0",
-                self.ambient.level
-            ));
-        }
+        self.radiometry.validate()?;
+        self.ambient.validate()?;
+        self.emitter_pattern.validate()?;
+        self.vignetting.validate()?;
+        self.psf.validate()?;
+        self.fpn.validate()?;
+        self.wiggling.validate()?;
+        self.noise.validate()?;
+        self.saturation.validate()?;
+        self.quantization.validate()?;
+        self.confidence.validate()?;
+        self.subpixel.validate()?;
+        self.multipath.validate()?;
+        self.motion.validate()?;
         Ok(())
     }
 
     /// Sub-pixel rays per side actually used.
     pub fn subpixel_n(&self) -> u32 {
         if self.subpixel.enabled { self.subpixel.n } else { 1 }
+    }
+
+    /// True when some defect acts on the taps themselves, so demodulation
+    /// must go through noisy, clipped or distorted taps rather than the
+    /// phasor's exact phase.
+    pub fn tap_defects(&self) -> bool {
+        self.noise.enabled || self.saturation.enabled || self.quantization.enabled || self.wiggling.enabled
     }
 }
 
@@ -106,12 +149,25 @@ impl LightImage {
     }
 }
 
-/// What the sensor delivers.
+/// What the sensor delivers, per pixel, row-major.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SensorOutput {
+    /// Radial range, metres, in `[0, c / (2 f))`.
     pub range: Vec<f32>,
+    /// Demodulated amplitude `A`, counts.
     pub amplitude: Vec<f32>,
+    /// Tap offset `B` (mean of the taps), counts.
     pub intensity: Vec<f32>,
+    /// 0 for a flagged pixel, else `min(1, sigma_ref / sigma_predicted)`
+    /// ([`confidence`]).
+    pub confidence: Vec<f32>,
+    /// Bits [`confidence::SATURATED`], [`confidence::DARK`],
+    /// [`confidence::NO_SIGNAL`].
+    pub flags: Vec<u8>,
+    /// The four taps in counts, when `sensor.write_taps` is set.
+    pub taps: Option<[Vec<f32>; 4]>,
+    /// Conversion gain of the read-out, electrons per count.
+    pub electrons_per_count: f64,
 }
 
 /// Phase (radians, in `[0, 2 pi)`) of a phasor `re + i im` under the sign
@@ -130,48 +186,3 @@ pub fn phase_of_path(l: f64, modulation_hz: f64) -> f64 {
     TAU * modulation_hz * l / crate::profile::C
 }
 
-/// Demodulates the light image as the configured sensor does. The ideal
-/// path: exact phase, amplitude and intensity.
-pub fn read_out(cfg: &SensorConfig, modulation_hz: f64, light: &LightImage) -> SensorOutput {
-    let n = light.re.len();
-    let ambient = if cfg.ambient.enabled { cfg.ambient.level } else { 0.0 };
-    let mut out = SensorOutput {
-        range: vec![0.0; n],
-        amplitude: vec![0.0; n],
-        intensity: vec![0.0; n],
-    };
-    for i in 0..n {
-        let (re, im) = (light.re[i], light.im[i]);
-        let a = re.hypot(im);
-        out.amplitude[i] = a as f32;
-        out.intensity[i] = (light.dc[i] + ambient) as f32;
-        out.range[i] = if a > 0.0 {
-            range_of_phase(phase_of(re, im), modulation_hz) as f32
-        } else {
-            0.0
-        };
-    }
-    out
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn ideal_demodulation_recovers_range_and_wraps() {
-        let f = 20e6;
-        for d in [0.3, 1.0, 3.0, 7.0, 8.0] {
-            let phi = phase_of_path(2.0 * d, f);
-            let mut l = LightImage::zeros(1, 1);
-            l.re[0] = 0.25 * phi.cos();
-            l.im[0] = -0.25 * phi.sin();
-            l.dc[0] = 0.25;
-            let o = read_out(&SensorConfig::default(), f, &l);
-            let amb = crate::profile::C / (2.0 * f);
-            let expect = d.rem_euclid(amb);
-            assert!((o.range[0] as f64 - expect).abs() < 1e-5, "{d}: {}", o.range[0]);
-            assert!((o.amplitude[0] - 0.25).abs() < 1e-7);
-        }
-    }
-}

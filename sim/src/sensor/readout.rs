@@ -1,0 +1,301 @@
+//! The read-out: the image-space stages (emitter pattern, ambient,
+//! vignetting, PSF) on the whole light image, then per pixel the fixed
+//! pattern, electrons, taps, noise, ADC, demodulation and confidence.
+//!
+//! A [`Sensor`] holds everything that depends only on the configuration and
+//! the camera (gain maps, fixed patterns, the PSF operator and its FFT
+//! plans); [`read_out`] keeps the last few sensors it built, so calling it
+//! once per frame costs the per-frame work only.
+
+use super::fpn::FpnMaps;
+use super::noise::{normal, pixel_rng, shot};
+use super::psf::{PsfModel, PsfStats};
+use super::taps::{demodulate, tap_means};
+use super::vignetting::cos_power_gains;
+use super::{LightImage, SensorConfig, SensorOutput, phase_of, range_of_phase};
+use rayon::prelude::*;
+use std::borrow::Cow;
+use std::f64::consts::{PI, SQRT_2};
+use std::sync::{Arc, Mutex};
+use tofpipe_core::camera::CameraModel;
+
+/// A configured sensor for one camera.
+#[derive(Debug)]
+pub struct Sensor {
+    cfg: SensorConfig,
+    modulation_hz: f64,
+    camera: CameraModel,
+    /// Emitter pattern gain on the camera's own light.
+    own_gain: Option<Vec<f64>>,
+    /// Lens fall-off on all light.
+    lens_gain: Option<Vec<f64>>,
+    /// Fixed pattern: response gain and `(cos, sin)` of the phase delay.
+    fpn: Option<(Vec<f64>, Vec<(f64, f64)>)>,
+    psf: Option<PsfModel>,
+}
+
+/// One pixel's results before they are split into channels.
+#[derive(Debug, Clone, Copy, Default)]
+struct PixelOut {
+    range: f32,
+    amplitude: f32,
+    intensity: f32,
+    confidence: f32,
+    flags: u8,
+    taps: [f32; 4],
+}
+
+impl Sensor {
+    /// Builds the sensor (`cfg` is assumed valid: [`SensorConfig::validate`]).
+    pub fn new(cfg: &SensorConfig, modulation_hz: f64, camera: &CameraModel) -> Sensor {
+        let (w, h) = (camera.width, camera.height);
+        let rays_z: Vec<f64> = if cfg.emitter_pattern.enabled || cfg.vignetting.enabled {
+            camera.pixel_rays().iter().map(|r| r.z).collect()
+        } else {
+            Vec::new()
+        };
+        let own_gain = cfg.emitter_pattern.enabled.then(|| cos_power_gains(&rays_z, cfg.emitter_pattern.exponent));
+        let lens_gain = cfg.vignetting.enabled.then(|| cos_power_gains(&rays_z, cfg.vignetting.exponent));
+        let fpn = cfg.fpn.enabled.then(|| {
+            let maps = FpnMaps::generate(&cfg.fpn, w, h, camera.cx, camera.cy);
+            // range offset o -> phase delay 4 pi f o / c
+            let k = 4.0 * PI * modulation_hz / crate::profile::C;
+            let rot = maps.offset_m.iter().map(|&o| ((k * o).cos(), (k * o).sin())).collect();
+            (maps.gain, rot)
+        });
+        let psf = cfg.psf.enabled.then(|| PsfModel::new(&cfg.psf, w, h, camera.cx, camera.cy));
+        Sensor { cfg: cfg.clone(), modulation_hz, camera: camera.clone(), own_gain, lens_gain, fpn, psf }
+    }
+
+    pub fn config(&self) -> &SensorConfig {
+        &self.cfg
+    }
+
+    /// The PSF operator, when scattering is on.
+    pub fn psf_model(&self) -> Option<&PsfModel> {
+        self.psf.as_ref()
+    }
+
+    /// The image-space stages: emitter pattern, ambient light, vignetting,
+    /// PSF scattering. Returns the light that reaches the pixels, and the
+    /// PSF's bookkeeping when it ran.
+    pub fn optics<'a>(&self, light: &'a LightImage) -> (Cow<'a, LightImage>, Option<PsfStats>) {
+        assert_eq!(
+            (light.width, light.height),
+            (self.camera.width, self.camera.height),
+            "light image and camera sizes differ"
+        );
+        let ambient = self.cfg.ambient.level();
+        if self.own_gain.is_none() && self.lens_gain.is_none() && ambient == 0.0 && self.psf.is_none() {
+            return (Cow::Borrowed(light), None);
+        }
+        let mut l = light.clone();
+        if let Some(g) = &self.own_gain {
+            for (i, &gi) in g.iter().enumerate() {
+                l.re[i] *= gi;
+                l.im[i] *= gi;
+                l.dc[i] *= gi;
+            }
+        }
+        if ambient != 0.0 {
+            l.dc.iter_mut().for_each(|d| *d += ambient);
+        }
+        if let Some(g) = &self.lens_gain {
+            for (i, &gi) in g.iter().enumerate() {
+                l.re[i] *= gi;
+                l.im[i] *= gi;
+                l.dc[i] *= gi;
+            }
+        }
+        let stats = self.psf.as_ref().map(|p| p.apply(&mut l));
+        (Cow::Owned(l), stats)
+    }
+
+    /// Reads out one frame of a static scene: all four taps see the same
+    /// light. Deterministic in `(seed, frame_index)`.
+    pub fn read_out(&self, light: &LightImage, seed: u64, frame_index: u64) -> SensorOutput {
+        let (l, _) = self.optics(light);
+        self.pixels(&[l.as_ref()], seed, frame_index)
+    }
+
+    /// Reads out one frame whose taps were integrated one after another
+    /// (`sensor.motion`): tap `k` sees `lights[k]`.
+    pub fn read_out_taps(&self, lights: [&LightImage; 4], seed: u64, frame_index: u64) -> SensorOutput {
+        let ls: Vec<Cow<LightImage>> = lights.iter().map(|l| self.optics(l).0).collect();
+        let refs: Vec<&LightImage> = ls.iter().map(|c| c.as_ref()).collect();
+        self.pixels(&refs, seed, frame_index)
+    }
+
+    fn pixels(&self, lights: &[&LightImage], seed: u64, frame_index: u64) -> SensorOutput {
+        let n = self.camera.len();
+        let mut outs: Vec<PixelOut> = Vec::with_capacity(n);
+        (0..n)
+            .into_par_iter()
+            .with_min_len(self.camera.width.max(1) * 4)
+            .map(|p| self.pixel(lights, p, seed, frame_index))
+            .collect_into_vec(&mut outs);
+        let mut o = SensorOutput {
+            range: Vec::with_capacity(n),
+            amplitude: Vec::with_capacity(n),
+            intensity: Vec::with_capacity(n),
+            confidence: Vec::with_capacity(n),
+            flags: Vec::with_capacity(n),
+            taps: None,
+            electrons_per_count: self.cfg.radiometry.electrons_per_count,
+        };
+        for px in &outs {
+            o.range.push(px.range);
+            o.amplitude.push(px.amplitude);
+            o.intensity.push(px.intensity);
+            o.confidence.push(px.confidence);
+            o.flags.push(px.flags);
+        }
+        if self.cfg.write_taps {
+            o.taps = Some(std::array::from_fn(|k| outs.iter().map(|px| px.taps[k]).collect()));
+        }
+        o
+    }
+
+    /// Range noise predicted by the noise law of this tap model
+    /// ([`super::noise`]) for amplitude `a_e` and offset `b_e` electrons.
+    pub fn predicted_sigma_m(&self, a_e: f64, b_e: f64) -> f64 {
+        if !self.cfg.noise.enabled {
+            return 0.0;
+        }
+        let e = self.cfg.radiometry.electrons_per_count;
+        let mut s2 = self.cfg.noise.read_noise_e.powi(2);
+        if self.cfg.quantization.enabled {
+            s2 += e * e / 12.0;
+        }
+        let shot_b = if self.cfg.noise.shot { b_e } else { 0.0 };
+        crate::profile::C / (4.0 * PI * self.modulation_hz) * (shot_b + s2).sqrt() / (SQRT_2 * a_e)
+    }
+
+    #[inline]
+    fn pixel(&self, lights: &[&LightImage], p: usize, seed: u64, frame_index: u64) -> PixelOut {
+        let cfg = &self.cfg;
+        let rt = cfg.radiometry.electrons_per_unit();
+        let m = cfg.radiometry.demodulation_contrast;
+        let e = cfg.radiometry.electrons_per_count;
+        let h = cfg.wiggling.weights();
+        let (g, (rc, rs)) = match &self.fpn {
+            Some((gain, rot)) => (gain[p], rot[p]),
+            None => (1.0, (1.0, 0.0)),
+        };
+        let single = lights.len() == 1;
+        let mut mu = [0.0f64; 4];
+        // (a, b, re, im) of the last light, for the exact path
+        let mut last = (0.0, 0.0, 0.0, 0.0);
+        for (k, l) in lights.iter().enumerate() {
+            // fixed-pattern delay: C exp(-i delta)
+            let (re0, im0) = (l.re[p], l.im[p]);
+            let (re, im) = if self.fpn.is_some() { (re0 * rc + im0 * rs, im0 * rc - re0 * rs) } else { (re0, im0) };
+            let amp = re.hypot(im);
+            let a = rt * m * g * amp;
+            let b = rt * g * l.dc[p];
+            let cs = if amp > 0.0 { (re / amp, -im / amp) } else { (1.0, 0.0) };
+            let t = tap_means(b, a, cs, &h);
+            if single {
+                mu = t;
+            } else {
+                mu[k] = t[k];
+            }
+            last = (a, b, re, im);
+        }
+        let mut out = PixelOut::default();
+        if single && !cfg.tap_defects() {
+            // Exact demodulation of noiseless sinusoidal taps.
+            let (a, b, re, im) = last;
+            let amp_counts = a / e;
+            out.amplitude = amp_counts as f32;
+            out.intensity = (b / e) as f32;
+            out.range = if a > 0.0 { range_of_phase(phase_of(re, im), self.modulation_hz) as f32 } else { 0.0 };
+            let (flags, c) = cfg.confidence.grade(amp_counts, false, 0.0);
+            out.flags = flags;
+            out.confidence = c;
+            if cfg.write_taps {
+                out.taps = mu.map(|t| (t / e) as f32);
+            }
+            return out;
+        }
+        let mut nk = mu;
+        if cfg.noise.enabled {
+            let mut rng = pixel_rng(seed, frame_index, p as u64);
+            let read = cfg.noise.read_noise_e;
+            for v in nk.iter_mut() {
+                let s = if cfg.noise.shot { shot(&mut rng, *v) } else { *v };
+                *v = if read > 0.0 { s + read * normal(&mut rng) } else { s };
+            }
+        }
+        let mut saturated = false;
+        if cfg.saturation.enabled {
+            let fw = cfg.saturation.full_well_e;
+            for v in nk.iter_mut() {
+                if *v >= fw {
+                    *v = fw;
+                    saturated = true;
+                }
+            }
+        }
+        let mut counts = nk.map(|v| v / e);
+        if cfg.quantization.enabled {
+            let top = cfg.quantization.max_code();
+            for c in counts.iter_mut() {
+                *c = c.round().clamp(0.0, top);
+                if *c >= top {
+                    saturated = true;
+                }
+            }
+        }
+        let d = demodulate(counts);
+        out.amplitude = d.amplitude as f32;
+        out.intensity = d.offset as f32;
+        out.range = if d.amplitude > 0.0 { range_of_phase(d.phase, self.modulation_hz) as f32 } else { 0.0 };
+        let sigma = if cfg.confidence.enabled && d.amplitude > 0.0 {
+            self.predicted_sigma_m(d.amplitude * e, d.offset * e)
+        } else {
+            0.0
+        };
+        let (flags, c) = cfg.confidence.grade(d.amplitude, saturated, sigma);
+        out.flags = flags;
+        out.confidence = c;
+        if cfg.write_taps {
+            out.taps = counts.map(|t| t as f32);
+        }
+        out
+    }
+}
+
+/// Sensors built by [`read_out`], most recent last.
+static CACHE: Mutex<Vec<Arc<Sensor>>> = Mutex::new(Vec::new());
+const CACHE_LEN: usize = 4;
+
+fn cached(cfg: &SensorConfig, modulation_hz: f64, camera: &CameraModel) -> Arc<Sensor> {
+    let mut c = CACHE.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some(s) = c
+        .iter()
+        .find(|s| s.modulation_hz.to_bits() == modulation_hz.to_bits() && s.camera == *camera && s.cfg == *cfg)
+    {
+        return Arc::clone(s);
+    }
+    let s = Arc::new(Sensor::new(cfg, modulation_hz, camera));
+    if c.len() >= CACHE_LEN {
+        c.remove(0);
+    }
+    c.push(Arc::clone(&s));
+    s
+}
+
+/// Reads out one frame: the light image of a static pose through the
+/// configured sensor of `camera`. The same inputs, `seed` and
+/// `frame_index` give the same bytes.
+pub fn read_out(
+    cfg: &SensorConfig,
+    modulation_hz: f64,
+    camera: &CameraModel,
+    light: &LightImage,
+    seed: u64,
+    frame_index: u64,
+) -> SensorOutput {
+    cached(cfg, modulation_hz, camera).read_out(light, seed, frame_index)
+}
