@@ -56,7 +56,7 @@ use rustfft::num_complex::Complex;
 use rustfft::{Fft, FftPlanner};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 /// One scattering lobe.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -216,9 +216,14 @@ fn run_rows(fft: &Arc<dyn Fft<f32>>, buf: &mut [Cx]) {
     });
 }
 
-/// 2-D FFT of an image of `h` rows padded to `hp x wp`. Spectra are kept
+/// Side of the tiles of the blocked transposes.
+const TILE: usize = 16;
+
+/// 2-D FFT of an image of `h x w` padded to `hp x wp`. Spectra are kept
 /// transposed (`wp` rows of `hp`), which is all the pointwise products need.
+/// Work buffers are pooled: a frame allocates nothing once warm.
 struct Fft2 {
+    w: usize,
     h: usize,
     wp: usize,
     hp: usize,
@@ -226,12 +231,14 @@ struct Fft2 {
     row_i: Arc<dyn Fft<f32>>,
     col_f: Arc<dyn Fft<f32>>,
     col_i: Arc<dyn Fft<f32>>,
+    pool: Mutex<Vec<Vec<Cx>>>,
 }
 
 impl Fft2 {
-    fn new(h: usize, wp: usize, hp: usize) -> Fft2 {
+    fn new(w: usize, h: usize, wp: usize, hp: usize) -> Fft2 {
         let mut p = FftPlanner::<f32>::new();
         Fft2 {
+            w,
             h,
             wp,
             hp,
@@ -239,38 +246,96 @@ impl Fft2 {
             row_i: p.plan_fft_inverse(wp),
             col_f: p.plan_fft_forward(hp),
             col_i: p.plan_fft_inverse(hp),
+            pool: Mutex::new(Vec::new()),
         }
     }
 
-    /// Forward transform of `rows` rows given by `fill(y, row)` (row of
-    /// length `wp`, zeroed); rows from `rows` to `hp` are zero.
+    /// A buffer of `len` elements with arbitrary contents.
+    fn take(&self, len: usize) -> Vec<Cx> {
+        let mut pool = self.pool.lock().unwrap_or_else(|e| e.into_inner());
+        let mut v = match pool.iter().position(|b| b.capacity() >= len) {
+            Some(i) => pool.swap_remove(i),
+            None => Vec::with_capacity(len),
+        };
+        v.resize(len, Cx::default());
+        v
+    }
+
+    /// Returns a buffer to the pool.
+    fn give(&self, v: Vec<Cx>) {
+        let mut pool = self.pool.lock().unwrap_or_else(|e| e.into_inner());
+        if pool.len() < 16 {
+            pool.push(v);
+        }
+    }
+
+    /// Forward transform of an image whose row `y < rows` is written by
+    /// `fill(y, row)` into `row[..w]` (rows of a kernel image, `rows = hp`,
+    /// fill all `wp`); everything else is zero.
     fn forward(&self, rows: usize, fill: impl Fn(usize, &mut [Cx]) + Sync) -> Vec<Cx> {
-        let (wp, hp) = (self.wp, self.hp);
-        let mut a = vec![Cx::default(); rows * wp];
-        a.par_chunks_mut(wp).enumerate().for_each(|(y, row)| fill(y, row));
+        let mut b = self.rows_forward(rows, fill);
+        run_rows(&self.col_f, &mut b);
+        b
+    }
+
+    /// The first half of [`Fft2::forward`]: row transforms, transposed;
+    /// the column transforms are left to the caller.
+    fn rows_forward(&self, rows: usize, fill: impl Fn(usize, &mut [Cx]) + Sync) -> Vec<Cx> {
+        let (w, wp, hp) = (self.w, self.wp, self.hp);
+        let mut a = self.take(rows * wp);
+        a.par_chunks_mut(wp).enumerate().for_each(|(y, row)| {
+            if rows < hp {
+                row[w..].fill(Cx::default());
+            }
+            fill(y, row)
+        });
         run_rows(&self.row_f, &mut a);
-        let mut b = vec![Cx::default(); wp * hp];
-        b.par_chunks_mut(hp).enumerate().for_each(|(x, col)| {
-            for (y, v) in col.iter_mut().take(rows).enumerate() {
-                *v = a[y * wp + x];
+        // b[x hp + y] = a[y wp + x], by tiles; zero for y >= rows
+        let mut b = self.take(wp * hp);
+        b.par_chunks_mut(hp * TILE).enumerate().for_each(|(bx, blk)| {
+            let x0 = bx * TILE;
+            let nx = blk.len() / hp;
+            for y0 in (0..rows).step_by(TILE) {
+                for y in y0..(y0 + TILE).min(rows) {
+                    let src = &a[y * wp + x0..y * wp + x0 + nx];
+                    for (dx, v) in src.iter().enumerate() {
+                        blk[dx * hp + y] = *v;
+                    }
+                }
+            }
+            for dx in 0..nx {
+                blk[dx * hp + rows..(dx + 1) * hp].fill(Cx::default());
             }
         });
-        run_rows(&self.col_f, &mut b);
+        self.give(a);
         b
     }
 
     /// Inverse transform of a transposed spectrum: the first `h` rows of
     /// the padded image, `h x wp`, unnormalised (the kernels carry the
-    /// `1 / (wp hp)`).
+    /// `1 / (wp hp)`). Hand the result back with [`Fft2::give`].
     fn inverse(&self, mut b: Vec<Cx>) -> Vec<Cx> {
-        let (wp, hp, h) = (self.wp, self.hp, self.h);
         run_rows(&self.col_i, &mut b);
-        let mut a = vec![Cx::default(); h * wp];
-        a.par_chunks_mut(wp).enumerate().for_each(|(y, row)| {
-            for (x, v) in row.iter_mut().enumerate() {
-                *v = b[x * hp + y];
+        self.rows_inverse(b)
+    }
+
+    /// The second half of [`Fft2::inverse`], after the column transforms.
+    fn rows_inverse(&self, b: Vec<Cx>) -> Vec<Cx> {
+        let (wp, hp, h) = (self.wp, self.hp, self.h);
+        let mut a = self.take(h * wp);
+        a.par_chunks_mut(wp * TILE).enumerate().for_each(|(by, blk)| {
+            let y0 = by * TILE;
+            let ny = blk.len() / wp;
+            for x0 in (0..wp).step_by(TILE) {
+                for x in x0..(x0 + TILE).min(wp) {
+                    let src = &b[x * hp + y0..x * hp + y0 + ny];
+                    for (dy, v) in src.iter().enumerate() {
+                        blk[dy * wp + x] = *v;
+                    }
+                }
             }
         });
+        self.give(b);
         run_rows(&self.row_i, &mut a);
         a
     }
@@ -308,7 +373,7 @@ impl PsfModel {
     pub fn new(cfg: &Psf, w: usize, h: usize, cx: f64, cy: f64) -> PsfModel {
         let wp = next_fft_size(2 * w - 1);
         let hp = next_fft_size(2 * h - 1);
-        let fft = Fft2::new(h, wp, hp);
+        let fft = Fft2::new(w, h, wp, hp);
         let lobes = [
             (Kernel::new(Shape::Gaussian, cfg.core.width_px), cfg.core.weight, cfg.core.weight_edge - cfg.core.weight),
             (Kernel::new(Shape::Tail, cfg.tail.width_px), cfg.tail.weight, cfg.tail.weight_edge - cfg.tail.weight),
@@ -322,6 +387,7 @@ impl PsfModel {
         // |dx| < w, |dy| < h.
         let (wi, hi) = (w as i64, h as i64);
         let kimg = |y: usize, row: &mut [Cx]| {
+            row.fill(Cx::default());
             let dy = if (y as i64) < hi { y as i64 } else { y as i64 - hp as i64 };
             if dy.abs() >= hi {
                 return;
@@ -401,29 +467,59 @@ impl PsfModel {
         assert_eq!((light.width, light.height), (w, h), "PSF model and light image sizes differ");
         let rho2 = &self.rho2;
         let (re, im, dc) = (&light.re, &light.im, &light.dc);
-        let fill = |k: u8| {
-            move |y: usize, row: &mut [Cx]| {
-                for x in 0..w {
-                    let q = y * w + x;
-                    let r = rho2[q];
-                    row[x] = match k {
-                        0 => Cx::new(re[q] as f32, im[q] as f32),
-                        1 => Cx::new((r * re[q]) as f32, (r * im[q]) as f32),
-                        _ => Cx::new(dc[q] as f32, (r * dc[q]) as f32),
-                    };
-                }
+        let f_c = |y: usize, row: &mut [Cx]| {
+            let q = y * w;
+            for (x, v) in row[..w].iter_mut().enumerate() {
+                *v = Cx::new(re[q + x] as f32, im[q + x] as f32);
             }
         };
-        let ((mut f1, f2), mut f3) = rayon::join(
-            || rayon::join(|| self.fft.forward(h, fill(0)), || self.fft.forward(h, fill(1))),
-            || self.fft.forward(h, fill(2)),
+        let f_rc = |y: usize, row: &mut [Cx]| {
+            let q = y * w;
+            for (x, v) in row[..w].iter_mut().enumerate() {
+                let r = rho2[q + x];
+                *v = Cx::new((r * re[q + x]) as f32, (r * im[q + x]) as f32);
+            }
+        };
+        let f_dc = |y: usize, row: &mut [Cx]| {
+            let q = y * w;
+            for (x, v) in row[..w].iter_mut().enumerate() {
+                *v = Cx::new(dc[q + x] as f32, (rho2[q + x] * dc[q + x]) as f32);
+            }
+        };
+        let fft = &self.fft;
+        let ((mut b1, mut b2), mut b3) = rayon::join(
+            || rayon::join(|| fft.rows_forward(h, f_c), || fft.rows_forward(h, f_rc)),
+            || fft.rows_forward(h, f_dc),
         );
-        let (ka, kb) = (&self.ka, &self.kb);
-        f1.par_iter_mut().zip(f2.par_iter()).zip(f3.par_iter_mut()).enumerate().for_each(|(i, ((a, b), c))| {
-            *a = *a * ka[i] + *b * kb[i];
-            *c *= Cx::new(ka[i], -kb[i]);
-        });
-        let (sc, sd) = rayon::join(|| self.fft.inverse(f1), || self.fft.inverse(f3));
+        // Column transforms, products with the kernel spectra and inverse
+        // column transforms, one column at a time (it stays in cache).
+        let hp = fft.hp;
+        let (ka, kb) = (&self.ka[..], &self.kb[..]);
+        let scratch_len = fft.col_f.get_inplace_scratch_len().max(fft.col_i.get_inplace_scratch_len());
+        b1.par_chunks_mut(hp)
+            .zip(b2.par_chunks_mut(hp))
+            .zip(b3.par_chunks_mut(hp))
+            .enumerate()
+            .with_min_len(TILE)
+            .for_each_init(
+                || vec![Cx::default(); scratch_len],
+                |scratch, (x, ((a, b), c))| {
+                    fft.col_f.process_with_scratch(a, scratch);
+                    fft.col_f.process_with_scratch(b, scratch);
+                    fft.col_f.process_with_scratch(c, scratch);
+                    let (ka, kb) = (&ka[x * hp..(x + 1) * hp], &kb[x * hp..(x + 1) * hp]);
+                    for i in 0..hp {
+                        let (u, v) = (ka[i], kb[i]);
+                        a[i] = Cx::new(a[i].re * u + b[i].re * v, a[i].im * u + b[i].im * v);
+                        // (u - i v) c
+                        c[i] = Cx::new(c[i].re * u + c[i].im * v, c[i].im * u - c[i].re * v);
+                    }
+                    fft.col_i.process_with_scratch(a, scratch);
+                    fft.col_i.process_with_scratch(c, scratch);
+                },
+            );
+        fft.give(b2);
+        let (sc, sd) = rayon::join(|| fft.rows_inverse(b1), || fft.rows_inverse(b3));
         let wp = self.fft.wp;
         let mut st = PsfStats::default();
         for q in 0..w * h {
@@ -439,6 +535,8 @@ impl PsfModel {
             light.im[q] = keep * x[1] + sc[j].im as f64;
             light.dc[q] = keep * x[2] + sd[j].re as f64;
         }
+        self.fft.give(sc);
+        self.fft.give(sd);
         st
     }
 }

@@ -8,7 +8,7 @@
 //! once per frame costs the per-frame work only.
 
 use super::fpn::FpnMaps;
-use super::noise::{normal, pixel_rng, shot};
+use super::noise::{POISSON_EXACT_BELOW, normal, pixel_rng, shot};
 use super::psf::{PsfModel, PsfStats};
 use super::taps::{demodulate, tap_means};
 use super::vignetting::cos_power_gains;
@@ -25,16 +25,16 @@ pub struct Sensor {
     cfg: SensorConfig,
     modulation_hz: f64,
     camera: CameraModel,
-    /// Emitter pattern gain on the camera's own light.
+    /// Gain on the camera's own light: emitter pattern times lens fall-off.
     own_gain: Option<Vec<f64>>,
-    /// Lens fall-off on all light.
-    lens_gain: Option<Vec<f64>>,
+    /// Ambient light reaching each pixel: level times lens fall-off.
+    ambient: Option<Vec<f64>>,
     /// Fixed pattern: response gain and `(cos, sin)` of the phase delay.
     fpn: Option<(Vec<f64>, Vec<(f64, f64)>)>,
     psf: Option<PsfModel>,
 }
 
-/// One pixel's results before they are split into channels.
+/// One pixel's results.
 #[derive(Debug, Clone, Copy, Default)]
 struct PixelOut {
     range: f32,
@@ -54,8 +54,14 @@ impl Sensor {
         } else {
             Vec::new()
         };
-        let own_gain = cfg.emitter_pattern.enabled.then(|| cos_power_gains(&rays_z, cfg.emitter_pattern.exponent));
-        let lens_gain = cfg.vignetting.enabled.then(|| cos_power_gains(&rays_z, cfg.vignetting.exponent));
+        let n = camera.len();
+        let lens = if cfg.vignetting.enabled { cos_power_gains(&rays_z, cfg.vignetting.exponent) } else { vec![1.0; n] };
+        let own_gain = (cfg.emitter_pattern.enabled || cfg.vignetting.enabled).then(|| {
+            let emit = if cfg.emitter_pattern.enabled { cos_power_gains(&rays_z, cfg.emitter_pattern.exponent) } else { vec![1.0; n] };
+            emit.iter().zip(&lens).map(|(e, l)| e * l).collect()
+        });
+        let level = cfg.ambient.level();
+        let ambient = (level != 0.0).then(|| lens.iter().map(|l| level * l).collect());
         let fpn = cfg.fpn.enabled.then(|| {
             let maps = FpnMaps::generate(&cfg.fpn, w, h, camera.cx, camera.cy);
             // range offset o -> phase delay 4 pi f o / c
@@ -64,7 +70,7 @@ impl Sensor {
             (maps.gain, rot)
         });
         let psf = cfg.psf.enabled.then(|| PsfModel::new(&cfg.psf, w, h, camera.cx, camera.cy));
-        Sensor { cfg: cfg.clone(), modulation_hz, camera: camera.clone(), own_gain, lens_gain, fpn, psf }
+        Sensor { cfg: cfg.clone(), modulation_hz, camera: camera.clone(), own_gain, ambient, fpn, psf }
     }
 
     pub fn config(&self) -> &SensorConfig {
@@ -79,17 +85,14 @@ impl Sensor {
     /// The image-space stages: emitter pattern, ambient light, vignetting,
     /// PSF scattering. Returns the light that reaches the pixels, and the
     /// PSF's bookkeeping when it ran.
-    pub fn optics<'a>(&self, light: &'a LightImage) -> (Cow<'a, LightImage>, Option<PsfStats>) {
-        assert_eq!(
-            (light.width, light.height),
-            (self.camera.width, self.camera.height),
-            "light image and camera sizes differ"
-        );
-        let ambient = self.cfg.ambient.level();
-        if self.own_gain.is_none() && self.lens_gain.is_none() && ambient == 0.0 && self.psf.is_none() {
-            return (Cow::Borrowed(light), None);
-        }
+    pub fn optics(&self, light: &LightImage) -> (LightImage, Option<PsfStats>) {
         let mut l = light.clone();
+        self.apply_gains(&mut l);
+        let stats = self.psf.as_ref().map(|p| p.apply(&mut l));
+        (l, stats)
+    }
+
+    fn apply_gains(&self, l: &mut LightImage) {
         if let Some(g) = &self.own_gain {
             for (i, &gi) in g.iter().enumerate() {
                 l.re[i] *= gi;
@@ -97,61 +100,100 @@ impl Sensor {
                 l.dc[i] *= gi;
             }
         }
-        if ambient != 0.0 {
-            l.dc.iter_mut().for_each(|d| *d += ambient);
+        if let Some(a) = &self.ambient {
+            l.dc.iter_mut().zip(a).for_each(|(d, a)| *d += a);
         }
-        if let Some(g) = &self.lens_gain {
-            for (i, &gi) in g.iter().enumerate() {
-                l.re[i] *= gi;
-                l.im[i] *= gi;
-                l.dc[i] *= gi;
-            }
+    }
+
+    /// The light handed to the pixel stage. Without PSF scattering the
+    /// gains are applied per pixel there (no copy of the image); with it,
+    /// here, before the scattering.
+    fn staged<'a>(&self, light: &'a LightImage) -> Cow<'a, LightImage> {
+        assert_eq!(
+            (light.width, light.height),
+            (self.camera.width, self.camera.height),
+            "light image and camera sizes differ"
+        );
+        match &self.psf {
+            None => Cow::Borrowed(light),
+            Some(_) => Cow::Owned(self.optics(light).0),
         }
-        let stats = self.psf.as_ref().map(|p| p.apply(&mut l));
-        (Cow::Owned(l), stats)
     }
 
     /// Reads out one frame of a static scene: all four taps see the same
     /// light. Deterministic in `(seed, frame_index)`.
     pub fn read_out(&self, light: &LightImage, seed: u64, frame_index: u64) -> SensorOutput {
-        let (l, _) = self.optics(light);
+        let l = self.staged(light);
         self.pixels(&[l.as_ref()], seed, frame_index)
     }
 
     /// Reads out one frame whose taps were integrated one after another
     /// (`sensor.motion`): tap `k` sees `lights[k]`.
     pub fn read_out_taps(&self, lights: [&LightImage; 4], seed: u64, frame_index: u64) -> SensorOutput {
-        let ls: Vec<Cow<LightImage>> = lights.iter().map(|l| self.optics(l).0).collect();
+        let ls: Vec<Cow<LightImage>> = lights.iter().map(|l| self.staged(l)).collect();
         let refs: Vec<&LightImage> = ls.iter().map(|c| c.as_ref()).collect();
         self.pixels(&refs, seed, frame_index)
     }
 
     fn pixels(&self, lights: &[&LightImage], seed: u64, frame_index: u64) -> SensorOutput {
         let n = self.camera.len();
-        let mut outs: Vec<PixelOut> = Vec::with_capacity(n);
-        (0..n)
-            .into_par_iter()
-            .with_min_len(self.camera.width.max(1) * 4)
-            .map(|p| self.pixel(lights, p, seed, frame_index))
-            .collect_into_vec(&mut outs);
+        let write_taps = self.cfg.write_taps;
+        let tn = if write_taps { n } else { 0 };
         let mut o = SensorOutput {
-            range: Vec::with_capacity(n),
-            amplitude: Vec::with_capacity(n),
-            intensity: Vec::with_capacity(n),
-            confidence: Vec::with_capacity(n),
-            flags: Vec::with_capacity(n),
+            range: vec![0.0; n],
+            amplitude: vec![0.0; n],
+            intensity: vec![0.0; n],
+            confidence: vec![0.0; n],
+            flags: vec![0; n],
             taps: None,
             electrons_per_count: self.cfg.radiometry.electrons_per_count,
         };
-        for px in &outs {
-            o.range.push(px.range);
-            o.amplitude.push(px.amplitude);
-            o.intensity.push(px.intensity);
-            o.confidence.push(px.confidence);
-            o.flags.push(px.flags);
+        let mut taps: [Vec<f32>; 4] = std::array::from_fn(|_| vec![0.0; tn]);
+        // Blocks of rows, each with its slices of every output channel.
+        let block = self.camera.width.max(1) * 8;
+        let mut jobs = Vec::with_capacity(n.div_ceil(block));
+        {
+            let (mut r, mut a, mut i, mut c, mut f) =
+                (&mut o.range[..], &mut o.amplitude[..], &mut o.intensity[..], &mut o.confidence[..], &mut o.flags[..]);
+            let [t0, t1, t2, t3] = &mut taps;
+            let mut t: [&mut [f32]; 4] = [&mut t0[..], &mut t1[..], &mut t2[..], &mut t3[..]];
+            let mut start = 0;
+            while start < n {
+                let len = block.min(n - start);
+                let (r0, r1) = std::mem::take(&mut r).split_at_mut(len);
+                let (a0, a1) = std::mem::take(&mut a).split_at_mut(len);
+                let (i0, i1) = std::mem::take(&mut i).split_at_mut(len);
+                let (c0, c1) = std::mem::take(&mut c).split_at_mut(len);
+                let (f0, f1) = std::mem::take(&mut f).split_at_mut(len);
+                let tl = if write_taps { len } else { 0 };
+                let mut tj: [&mut [f32]; 4] = Default::default();
+                for k in 0..4 {
+                    let (x0, x1) = std::mem::take(&mut t[k]).split_at_mut(tl);
+                    tj[k] = x0;
+                    t[k] = x1;
+                }
+                (r, a, i, c, f) = (r1, a1, i1, c1, f1);
+                jobs.push((start, r0, a0, i0, c0, f0, tj));
+                start += len;
+            }
         }
-        if self.cfg.write_taps {
-            o.taps = Some(std::array::from_fn(|k| outs.iter().map(|px| px.taps[k]).collect()));
+        jobs.into_par_iter().for_each(|(start, r, a, i, c, f, mut t)| {
+            for j in 0..r.len() {
+                let px = self.pixel(lights, start + j, seed, frame_index);
+                r[j] = px.range;
+                a[j] = px.amplitude;
+                i[j] = px.intensity;
+                c[j] = px.confidence;
+                f[j] = px.flags;
+                if write_taps {
+                    for (k, tk) in t.iter_mut().enumerate() {
+                        tk[j] = px.taps[k];
+                    }
+                }
+            }
+        });
+        if write_taps {
+            o.taps = Some(taps);
         }
         o
     }
@@ -183,16 +225,31 @@ impl Sensor {
             None => (1.0, (1.0, 0.0)),
         };
         let single = lights.len() == 1;
+        let exact = single && !cfg.tap_defects();
         let mut mu = [0.0f64; 4];
         // (a, b, re, im) of the last light, for the exact path
         let mut last = (0.0, 0.0, 0.0, 0.0);
+        let gains = self.psf.is_none();
         for (k, l) in lights.iter().enumerate() {
+            let (mut re0, mut im0, mut dc0) = (l.re[p], l.im[p], l.dc[p]);
+            if gains {
+                if let Some(g) = &self.own_gain {
+                    re0 *= g[p];
+                    im0 *= g[p];
+                    dc0 *= g[p];
+                }
+                if let Some(a) = &self.ambient {
+                    dc0 += a[p];
+                }
+            }
             // fixed-pattern delay: C exp(-i delta)
-            let (re0, im0) = (l.re[p], l.im[p]);
             let (re, im) = if self.fpn.is_some() { (re0 * rc + im0 * rs, im0 * rc - re0 * rs) } else { (re0, im0) };
-            let amp = re.hypot(im);
+            // hypot on the exact path keeps the ideal camera bit-for-bit
+            // the exact demodulation; sqrt elsewhere is faster and as exact
+            // for any light level a camera sees.
+            let amp = if exact { re.hypot(im) } else { (re * re + im * im).sqrt() };
             let a = rt * m * g * amp;
-            let b = rt * g * l.dc[p];
+            let b = rt * g * dc0;
             let cs = if amp > 0.0 { (re / amp, -im / amp) } else { (1.0, 0.0) };
             let t = tap_means(b, a, cs, &h);
             if single {
@@ -203,7 +260,7 @@ impl Sensor {
             last = (a, b, re, im);
         }
         let mut out = PixelOut::default();
-        if single && !cfg.tap_defects() {
+        if exact {
             // Exact demodulation of noiseless sinusoidal taps.
             let (a, b, re, im) = last;
             let amp_counts = a / e;
@@ -221,10 +278,19 @@ impl Sensor {
         let mut nk = mu;
         if cfg.noise.enabled {
             let mut rng = pixel_rng(seed, frame_index, p as u64);
-            let read = cfg.noise.read_noise_e;
-            for v in nk.iter_mut() {
-                let s = if cfg.noise.shot { shot(&mut rng, *v) } else { *v };
-                *v = if read > 0.0 { s + read * normal(&mut rng) } else { s };
+            let read2 = cfg.noise.read_noise_e * cfg.noise.read_noise_e;
+            if cfg.noise.shot && nk.iter().all(|&v| v >= POISSON_EXACT_BELOW) {
+                // Shot and read noise are both normal here: one draw of
+                // their summed variance per tap.
+                let z = [normal(&mut rng), normal(&mut rng), normal(&mut rng), normal(&mut rng)];
+                for (v, z) in nk.iter_mut().zip(z) {
+                    *v += (*v + read2).sqrt() * z;
+                }
+            } else {
+                for v in nk.iter_mut() {
+                    let s = if cfg.noise.shot { shot(&mut rng, *v) } else { *v };
+                    *v = if read2 > 0.0 { s + read2.sqrt() * normal(&mut rng) } else { s };
+                }
             }
         }
         let mut saturated = false;

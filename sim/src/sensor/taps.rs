@@ -132,7 +132,7 @@ pub fn demodulate(t: [f64; 4]) -> Demodulated {
     let y = t[1] - t[3];
     Demodulated {
         phase: y.atan2(x).rem_euclid(TAU),
-        amplitude: 0.5 * x.hypot(y),
+        amplitude: 0.5 * (x * x + y * y).sqrt(),
         offset: 0.25 * (t[0] + t[1] + t[2] + t[3]),
     }
 }

@@ -577,3 +577,5 @@ fn sr3000_reads_realistic_counts_and_noise() {
     assert!((sigma - 0.008).abs() < 0.15 * 0.008, "sigma {sigma}");
     assert!(amp / k > 5000.0, "amplitude {}", amp / k);
 }
+
+
