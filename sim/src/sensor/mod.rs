@@ -172,11 +172,20 @@ pub struct SensorOutput {
 
 /// Phase (radians, in `[0, 2 pi)`) of a phasor `re + i im` under the sign
 /// convention `C = a * exp(-i phi)`.
+#[inline]
 pub fn phase_of(re: f64, im: f64) -> f64 {
-    (-im).atan2(re).rem_euclid(TAU)
+    wrap_phase((-im).atan2(re))
+}
+
+/// `p mod 2 pi` for `p` in `[-pi, pi]` (an `atan2` result): the same value
+/// as `p.rem_euclid(2 pi)` without the division.
+#[inline]
+pub fn wrap_phase(p: f64) -> f64 {
+    if p < 0.0 { p + TAU } else { p }
 }
 
 /// Range from phase: `c * phi / (4 pi f)`, wrapping at `c / (2 f)`.
+#[inline]
 pub fn range_of_phase(phi: f64, modulation_hz: f64) -> f64 {
     crate::profile::C * phi / (2.0 * TAU * modulation_hz)
 }

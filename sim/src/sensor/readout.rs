@@ -250,12 +250,19 @@ impl Sensor {
             let amp = if exact { re.hypot(im) } else { (re * re + im * im).sqrt() };
             let a = rt * m * g * amp;
             let b = rt * g * dc0;
-            let cs = if amp > 0.0 { (re / amp, -im / amp) } else { (1.0, 0.0) };
-            let t = tap_means(b, a, cs, &h);
-            if single {
-                mu = t;
-            } else {
-                mu[k] = t[k];
+            if !exact || cfg.write_taps {
+                let cs = if amp > 0.0 {
+                    let inv = 1.0 / amp;
+                    (re * inv, -im * inv)
+                } else {
+                    (1.0, 0.0)
+                };
+                let t = tap_means(b, a, cs, &h);
+                if single {
+                    mu = t;
+                } else {
+                    mu[k] = t[k];
+                }
             }
             last = (a, b, re, im);
         }
@@ -307,7 +314,8 @@ impl Sensor {
         if cfg.quantization.enabled {
             let top = cfg.quantization.max_code();
             for c in counts.iter_mut() {
-                *c = c.round().clamp(0.0, top);
+                // round half up of a non-negative value, by truncation
+                *c = ((c.clamp(0.0, top) + 0.5) as u64) as f64;
                 if *c >= top {
                     saturated = true;
                 }

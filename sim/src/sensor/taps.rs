@@ -38,7 +38,6 @@
 //! each path would carry phase `n phi_path`.
 
 use serde::{Deserialize, Serialize};
-use std::f64::consts::TAU;
 
 /// Odd harmonics of the correlation waveform (weights relative to the
 /// fundamental).
@@ -131,7 +130,7 @@ pub fn demodulate(t: [f64; 4]) -> Demodulated {
     let x = t[0] - t[2];
     let y = t[1] - t[3];
     Demodulated {
-        phase: y.atan2(x).rem_euclid(TAU),
+        phase: super::wrap_phase(y.atan2(x)),
         amplitude: 0.5 * (x * x + y * y).sqrt(),
         offset: 0.25 * (t[0] + t[1] + t[2] + t[3]),
     }
@@ -141,6 +140,7 @@ pub fn demodulate(t: [f64; 4]) -> Demodulated {
 mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
+    use std::f64::consts::TAU;
 
     #[test]
     fn taps_of_a_pure_sinusoid_demodulate_exactly() {
