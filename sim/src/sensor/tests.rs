@@ -579,3 +579,64 @@ fn sr3000_reads_realistic_counts_and_noise() {
 }
 
 
+
+#[test]
+fn sr3000_frame_of_a_straight_pipe_through_the_renderer() {
+    // End to end through the renderer's one call site: a closed 40 cm pipe
+    // 4 m long, camera on the axis. Ideal: confidence 1 wherever a surface
+    // is hit. sr3000: near pixels read valid, within the defects' combined
+    // size of the truth (fixed pattern ~ 2-3 cm, wiggling 3.6 cm, noise
+    // ~1 cm, PSF smearing a few cm: 15 cm is well beyond that and far below
+    // the 7.5 m of a wrong wrap or a nonsense reading).
+    let text = r#"
+format = "tofpipe-scene"
+version = 1
+name = "t"
+seed = 3
+[[nodes]]
+id = "a"
+position = [0.0, 0.0, 0.0]
+[[nodes]]
+id = "b"
+position = [4.0, 0.0, 0.0]
+end = "closed"
+[[pipes]]
+id = "p"
+from = "a"
+to = "b"
+[trajectory]
+route = ["a", "b"]
+speed_mps = 0.3
+fps = 10.0
+start_m = 0.5
+end_m = 0.6
+"#;
+    let scene = crate::scene::Scene::parse(text, std::path::Path::new("t.toml")).unwrap();
+    for name in ["ideal", "sr3000"] {
+        let prof = CameraProfile::load(name, &[]).unwrap();
+        let r = crate::render::Renderer::new(&scene, prof).unwrap();
+        let out = r.render(0, 3).unwrap();
+        let f = &out.frame;
+        let (range, gt, conf) = (f.channel("range").unwrap(), f.channel("gt.range").unwrap(), f.channel("confidence").unwrap());
+        let mut near = 0usize;
+        let mut good = 0usize;
+        let mut err = 0.0;
+        for p in 0..range.len() {
+            assert!(range[p].is_finite() && conf[p].is_finite() && (0.0..=1.0).contains(&conf[p]));
+            if name == "ideal" && gt[p] > 0.0 {
+                assert_eq!(conf[p], 1.0);
+            }
+            if gt[p] > 0.3 && gt[p] < 1.2 {
+                near += 1;
+                if conf[p] > 0.0 {
+                    good += 1;
+                    err += (range[p] - gt[p]).abs() as f64;
+                }
+            }
+        }
+        assert!(near > 1000, "{name}: {near}");
+        assert!(good as f64 > 0.9 * near as f64, "{name}: {good} of {near} valid");
+        let mean = err / good as f64;
+        assert!(mean < if name == "ideal" { 1e-3 } else { 0.15 }, "{name}: mean error {mean}");
+    }
+}
