@@ -78,41 +78,28 @@ impl Wiggling {
 /// zero; light cannot).
 ///
 /// `cs = (cos phi, sin phi)`; harmonics are evaluated from powers of
-/// `e^{i phi}`, so no trigonometric call is needed here.
+/// `e^{i phi}`, so no trigonometric call is needed here. Every harmonic is
+/// odd, so tap 2 mirrors tap 0 and tap 3 mirrors tap 1 about `B`.
 #[inline]
 pub fn tap_means(b: f64, a: f64, cs: (f64, f64), h: &[f64; 3]) -> [f64; 4] {
     let (c1, s1) = cs;
     // cos(n (phi - k pi/2)) = Re(e^{i n phi} (-i)^{n k}); (-i)^m cycles
-    // 1, -i, -1, i, giving cn, sn, -cn, -sn.
-    let mut g = [c1, s1, -c1, -s1];
-    if h.iter().any(|&x| x != 0.0) {
+    // 1, -i, -1, i, giving cn, sn, -cn, -sn. For n = 3 and 7, n k mod 4
+    // runs 0, 3, 2, 1 (cn, -sn, -cn, sn); for n = 5 it runs 0, 1, 2, 3.
+    let (mut ge, mut go) = (c1, s1); // g0 = ge, g1 = go, g2 = -ge, g3 = -go
+    if h[0] != 0.0 || h[1] != 0.0 || h[2] != 0.0 {
         let (c2, s2) = (c1 * c1 - s1 * s1, 2.0 * c1 * s1);
-        let (mut cn, mut sn) = (c1, s1);
-        for (j, &hn) in h.iter().enumerate() {
-            // advance by two harmonics: n = 3, 5, 7
-            let (c, s) = (cn * c2 - sn * s2, sn * c2 + cn * s2);
-            cn = c;
-            sn = s;
-            if hn == 0.0 {
-                continue;
-            }
-            let n = 3 + 2 * j;
-            for (k, gk) in g.iter_mut().enumerate() {
-                let v = match (n * k) % 4 {
-                    0 => cn,
-                    1 => sn,
-                    2 => -cn,
-                    _ => -sn,
-                };
-                *gk += hn * v;
-            }
-        }
+        let (c3, s3) = (c1 * c2 - s1 * s2, s1 * c2 + c1 * s2);
+        let (c5, s5) = (c3 * c2 - s3 * s2, s3 * c2 + c3 * s2);
+        let (c7, s7) = (c5 * c2 - s5 * s2, s5 * c2 + c5 * s2);
+        ge += h[0] * c3 + h[1] * c5 + h[2] * c7;
+        go += -h[0] * s3 + h[1] * s5 - h[2] * s7;
     }
     [
-        (b + a * g[0]).max(0.0),
-        (b + a * g[1]).max(0.0),
-        (b + a * g[2]).max(0.0),
-        (b + a * g[3]).max(0.0),
+        (b + a * ge).max(0.0),
+        (b + a * go).max(0.0),
+        (b - a * ge).max(0.0),
+        (b - a * go).max(0.0),
     ]
 }
 
@@ -124,13 +111,43 @@ pub struct Demodulated {
     pub offset: f64,
 }
 
+/// `atan2(y, x)` to within 2e-10 rad, without a library call: octant
+/// reduction to `[0, 1]`, then `atan t = pi/6 + atan((t sqrt 3 - 1) / (t + sqrt 3))`
+/// above `tan(pi/12)`, so the odd Taylor series to `u^13` runs on
+/// `abs(u) <= 0.268` (truncation error below `u^15 / 15 = 1.8e-10`).
+/// Phase noise of a real pixel is 1e-4 rad and more; the f32 range
+/// channel resolves 6e-8 of the ambiguity range, 4e-7 rad.
+#[inline]
+pub fn atan2_fast(y: f64, x: f64) -> f64 {
+    use std::f64::consts::{FRAC_PI_2, FRAC_PI_6, PI};
+    const SQRT3: f64 = 1.732_050_807_568_877_2;
+    const TAN_PI_12: f64 = 0.267_949_192_431_122_7;
+    let (ax, ay) = (x.abs(), y.abs());
+    let (num, den, swap) = if ay > ax { (ax, ay, true) } else { (ay, ax, false) };
+    if den == 0.0 || !den.is_finite() {
+        return y.atan2(x);
+    }
+    let t = num / den;
+    let (u, off) = if t > TAN_PI_12 { ((t * SQRT3 - 1.0) / (t + SQRT3), FRAC_PI_6) } else { (t, 0.0) };
+    let u2 = u * u;
+    let series = u * (1.0 - u2 * (1.0 / 3.0 - u2 * (1.0 / 5.0 - u2 * (1.0 / 7.0 - u2 * (1.0 / 9.0 - u2 * (1.0 / 11.0 - u2 / 13.0))))));
+    let mut r = off + series;
+    if swap {
+        r = FRAC_PI_2 - r;
+    }
+    if x < 0.0 {
+        r = PI - r;
+    }
+    if y < 0.0 { -r } else { r }
+}
+
 /// Four-tap demodulation (module docs).
 #[inline]
 pub fn demodulate(t: [f64; 4]) -> Demodulated {
     let x = t[0] - t[2];
     let y = t[1] - t[3];
     Demodulated {
-        phase: super::wrap_phase(y.atan2(x)),
+        phase: super::wrap_phase(atan2_fast(y, x)),
         amplitude: 0.5 * (x * x + y * y).sqrt(),
         offset: 0.25 * (t[0] + t[1] + t[2] + t[3]),
     }
@@ -151,8 +168,24 @@ mod tests {
             let b = a + r.random::<f64>() * 100.0;
             let d = demodulate(tap_means(b, a, (phi.cos(), phi.sin()), &[0.0; 3]));
             let dphi = (d.phase - phi + TAU / 2.0).rem_euclid(TAU) - TAU / 2.0;
-            assert!(dphi.abs() < 1e-12, "{seed}: {dphi}");
+            // atan2_fast's bound, 2e-10 rad
+            assert!(dphi.abs() < 3e-10, "{seed}: {dphi}");
             assert!((d.amplitude - a).abs() < 1e-10 && (d.offset - b).abs() < 1e-10);
+        }
+    }
+
+    #[test]
+    fn fast_atan2_matches_the_library_within_its_bound() {
+        // 2e-10 rad: the series' truncation bound plus rounding.
+        let mut r = rand_pcg::Pcg64Mcg::seed_from_u64(5);
+        for i in 0..200_000 {
+            let scale = 10f64.powi((i % 13) - 6);
+            let (y, x) = ((r.random::<f64>() - 0.5) * scale, (r.random::<f64>() - 0.5) * scale);
+            let (a, b) = (atan2_fast(y, x), y.atan2(x));
+            assert!((a - b).abs() < 2e-10, "({y}, {x}): {a} vs {b}");
+        }
+        for (y, x) in [(0.0, 1.0), (1.0, 0.0), (0.0, -1.0), (-1.0, 0.0), (1.0, 1.0), (-1.0, -1.0), (0.0, 0.0)] {
+            assert!((atan2_fast(y, x) - f64::atan2(y, x)).abs() < 2e-10, "({y}, {x})");
         }
     }
 
