@@ -16,7 +16,7 @@ use crate::multipath::{MultipathParams, indirect_pixel, pixel_rng};
 use crate::network::Network;
 use crate::profile::CameraProfile;
 use crate::scene::Scene;
-use crate::sensor::{self, LightImage};
+use crate::sensor::{self, LightImage, Sensor};
 use crate::trajectory::{self, CameraPose};
 use crate::truth::frame_truth;
 use glam::DVec3;
@@ -63,8 +63,11 @@ pub struct Renderer {
     /// Pixel-centre rays.
     centre_rays: Vec<DVec3>,
     n_sub: usize,
-    /// Indirect bounces and samples per pixel, or `None` for direct light only.
+    /// Indirect bounces and samples per pixel, or `None` for direct light
+    /// only (from `sensor.multipath`; may be changed before rendering).
     pub multipath: Option<(u32, u32)>,
+    /// The sensor model, prepared once (fixed patterns, PSF kernels).
+    pub sensor: Sensor,
 }
 
 impl Renderer {
@@ -88,7 +91,10 @@ impl Renderer {
             }
         }
         let centre_rays = camera.pixel_rays();
-        Ok(Renderer { net, geom, profile, camera, poses, trajectory, rays, centre_rays, n_sub: n, multipath: None })
+        let mp = &profile.sensor.multipath;
+        let multipath = (mp.bounces() > 0).then_some((mp.bounces(), mp.samples));
+        let sensor = Sensor::new(&profile.sensor, profile.modulation_hz, &camera);
+        Ok(Renderer { net, geom, profile, camera, poses, trajectory, rays, centre_rays, n_sub: n, multipath, sensor })
     }
 
     /// Number of frames of the trajectory.
@@ -206,13 +212,27 @@ impl Renderer {
     /// Renders frame `index` into channels plus truth.
     pub fn render(&self, index: usize, seed: u64) -> Result<Rendered> {
         let pose = self.pose(index)?;
-        let (light, t) = self.render_light(&pose, seed, index as u64);
-        let out = sensor::read_out(&self.profile.sensor, self.profile.modulation_hz, &light);
+        let (light, t) = self.render_light(&pose, seed, index as u64 * 4);
+        let out = if self.profile.sensor.motion.enabled && self.profile.sensor.motion.tap_spacing_s > 0.0 && self.poses.len() > 1 {
+            // Taps integrated one after another while the camera moves: tap k
+            // sees the scene from the pose k * tap_spacing_s after the frame's.
+            let dt = self.profile.sensor.motion.tap_spacing_s;
+            let lights: Vec<LightImage> = (0..4).map(|k| if k == 0 { light.clone() } else { self.render_light(&self.trajectory.at_time(pose.time_s + k as f64 * dt), seed, index as u64 * 4 + k as u64).0 }).collect();
+            self.sensor.read_out_taps([&lights[0], &lights[1], &lights[2], &lights[3]], seed, index as u64)
+        } else {
+            self.sensor.read_out(&light, seed, index as u64)
+        };
         let (w, h) = (self.camera.width, self.camera.height);
         let mut frame = Frame::new(w, h);
         frame.insert(channels::RANGE, out.range)?;
         frame.insert(channels::AMPLITUDE, out.amplitude)?;
         frame.insert(channels::INTENSITY, out.intensity)?;
+        frame.insert(channels::CONFIDENCE, out.confidence)?;
+        if let Some(taps) = out.taps {
+            for (k, t) in taps.into_iter().enumerate() {
+                frame.insert(&format!("tap{k}"), t)?;
+            }
+        }
         frame.insert(channels::GT_RANGE, t.range)?;
         frame.insert(channels::GT_DEPTH, t.depth)?;
         frame.insert(channels::GT_LABEL, t.label)?;
