@@ -148,7 +148,7 @@ pub fn pixel_rng(seed: u64, frame_index: u64, pixel: u64) -> Pcg64Mcg {
     let a = splitmix64(seed);
     let b = splitmix64(a ^ frame_index);
     let c = splitmix64(b ^ pixel);
-    let d = splitmix64(c ^ 0x5EED_0F_7AB5);
+    let d = splitmix64(c ^ 0x5EED_F7AB_5EED_F7AB);
     Pcg64Mcg::new(((c as u128) << 64) | d as u128)
 }
 

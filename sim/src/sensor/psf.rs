@@ -186,6 +186,7 @@ pub struct PsfStats {
 
 type Cx = Complex<f32>;
 
+#[allow(clippy::manual_is_multiple_of)] // is_multiple_of is newer than rust-version
 fn next_fft_size(n: usize) -> usize {
     let mut m = n.max(1);
     loop {
@@ -525,9 +526,9 @@ impl PsfModel {
         for q in 0..w * h {
             let (wq, lq) = (self.weight[q], self.loss[q]);
             let x = [light.re[q], light.im[q], light.dc[q]];
-            for c in 0..3 {
-                st.removed[c] += wq * x[c];
-                st.lost[c] += lq * x[c];
+            for ((r, l), xc) in st.removed.iter_mut().zip(st.lost.iter_mut()).zip(x) {
+                *r += wq * xc;
+                *l += lq * xc;
             }
             let keep = 1.0 - wq;
             let j = (q / w) * wp + q % w;

@@ -19,6 +19,10 @@ use std::f64::consts::{PI, SQRT_2};
 use std::sync::{Arc, Mutex};
 use tofpipe_core::camera::CameraModel;
 
+/// Fixed pattern per pixel: response gain and `(cos, sin)` of the phase
+/// delay.
+type FpnPixels = (Vec<f64>, Vec<(f64, f64)>);
+
 /// A configured sensor for one camera.
 #[derive(Debug)]
 pub struct Sensor {
@@ -29,8 +33,7 @@ pub struct Sensor {
     own_gain: Option<Vec<f64>>,
     /// Ambient light reaching each pixel: level times lens fall-off.
     ambient: Option<Vec<f64>>,
-    /// Fixed pattern: response gain and `(cos, sin)` of the phase delay.
-    fpn: Option<(Vec<f64>, Vec<(f64, f64)>)>,
+    fpn: Option<FpnPixels>,
     psf: Option<PsfModel>,
 }
 
