@@ -159,7 +159,7 @@ fn write_into(renderer: &Renderer, scene: &Scene, opts: &RenderOptions, seed: u6
             distortion: cam.distortion,
             modulation_hz: p.modulation_hz,
             ambiguity_range_m: p.ambiguity_range_m(),
-            electrons_per_count: None,
+            electrons_per_count: Some(p.sensor.radiometry.electrons_per_count),
             effective_profile: Some(p.to_json()),
         },
         channels,
