@@ -7,13 +7,13 @@ use tofpipe_sim::profile::CameraProfile;
 use tofpipe_sim::render::Renderer;
 use tofpipe_sim::scene::Scene;
 
-pub fn run(scenes: &[PathBuf], camera: &str, seconds: f64) -> Result<String, String> {
+pub fn run(scenes: &[PathBuf], camera: &str, sets: &[String], seconds: f64) -> Result<String, String> {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
     let scenes: Vec<PathBuf> = if scenes.is_empty() { vec![root.join("scenes/straight.toml"), root.join("scenes/network.toml")] } else { scenes.to_vec() };
-    let mut out = format!("{} threads, camera {camera}\n", rayon::current_num_threads());
+    let mut out = format!("{} threads, camera {camera} {}\n", rayon::current_num_threads(), sets.join(" "));
     for path in scenes {
         let scene = Scene::load(&path).map_err(|e| e.to_string())?;
-        let profile = CameraProfile::load(camera, &[]).map_err(|e| e.to_string())?;
+        let profile = CameraProfile::load(camera, sets).map_err(|e| e.to_string())?;
         let t0 = Instant::now();
         let r = Renderer::new(&scene, profile).map_err(|e| e.to_string())?;
         let build = t0.elapsed().as_secs_f64();

@@ -85,6 +85,9 @@ enum Command {
         /// Seconds to measure each scene for.
         #[arg(long, default_value_t = 3.0)]
         seconds: f64,
+        /// Override a profile value (repeatable), as for `render`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
         /// Instead: the multipath estimate's per-pixel noise against samples
         /// per pixel, with this many indirect bounces (on --scene, default
         /// scenes/straight.toml).
@@ -144,12 +147,12 @@ fn run(cli: Cli) -> Result<String, String> {
             Ok(format!("wrote {} triangles ({} segments, sagitta {:.1} um) to {}", mesh.triangles.len(), segments, mesh.sagitta_m * 1e6, out.display()))
         }
         Command::Navigate { data, out, config, debug } => navigate::run(&data, &out, config.as_deref(), debug),
-        Command::Bench { scene, camera, seconds, multipath, spp, draws } => match multipath {
+        Command::Bench { scene, camera, seconds, sets, multipath, spp, draws } => match multipath {
             Some(b) => {
                 let path = scene.first().cloned().unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes/straight.toml"));
                 bench::multipath(&path, b, &spp, draws.max(2), 2.0)
             }
-            None => bench::run(&scene, &camera, seconds),
+            None => bench::run(&scene, &camera, &sets, seconds),
         },
     }
 }

@@ -199,7 +199,7 @@ impl Primitive {
                     4.0 * e * k - 8.0 * rr * (ox * dx + oy * dy),
                     k * k - 4.0 * rr * (ox * ox + oy * oy),
                 ];
-                for tl in quartic::roots_in(&coeffs, 0.0, s1 - shift) {
+                for &tl in quartic::roots_in(&coeffs, 0.0, s1 - shift).as_slice() {
                     let t = tl + shift;
                     if t <= tmin || t >= tmax {
                         continue;

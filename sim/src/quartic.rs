@@ -12,14 +12,32 @@ fn eval(p: &[f64], x: f64) -> f64 {
     p.iter().fold(0.0, |acc, &c| acc * x + c)
 }
 
-/// Coefficients of the derivative of `p`.
-fn derivative(p: &[f64]) -> Vec<f64> {
-    let n = p.len() - 1;
-    p[..n]
-        .iter()
-        .enumerate()
-        .map(|(i, &c)| c * (n - i) as f64)
-        .collect()
+/// Up to four roots, on the stack (the torus quartic's maximum).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Roots {
+    n: usize,
+    r: [f64; 4],
+}
+
+impl Roots {
+    fn push(&mut self, x: f64) {
+        if self.n < 4 {
+            self.r[self.n] = x;
+            self.n += 1;
+        }
+    }
+    fn last(&self) -> Option<f64> {
+        (self.n > 0).then(|| self.r[self.n - 1])
+    }
+    pub fn as_slice(&self) -> &[f64] {
+        &self.r[..self.n]
+    }
+    pub fn len(&self) -> usize {
+        self.n
+    }
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
 }
 
 /// The one root of monotone `p` on `[a, b]` given `p(a)` and `p(b)` of
@@ -39,11 +57,7 @@ fn monotone_root(p: &[f64], dp: &[f64], mut a: f64, mut b: f64, mut fa: f64) -> 
         }
         let d = eval(dp, x);
         let newton = x - fx / d;
-        let next = if d != 0.0 && newton > a && newton < b {
-            newton
-        } else {
-            0.5 * (a + b)
-        };
+        let next = if d != 0.0 && newton > a && newton < b { newton } else { 0.5 * (a + b) };
         if (next - x).abs() <= 1e-15 * (1.0 + x.abs()) || (b - a) <= 1e-15 * (1.0 + a.abs()) {
             return next;
         }
@@ -52,49 +66,62 @@ fn monotone_root(p: &[f64], dp: &[f64], mut a: f64, mut b: f64, mut fa: f64) -> 
     x
 }
 
-/// Real roots of `p` (highest degree first) in `[lo, hi]`, ascending.
-pub fn roots_in(p: &[f64], lo: f64, hi: f64) -> Vec<f64> {
-    // Strip leading zeros so the degree is honest.
-    let first = p.iter().position(|&c| c != 0.0);
-    let Some(first) = first else { return Vec::new() };
+/// Real roots of `p` (highest degree first, degree at most 4) in
+/// `[lo, hi]`, ascending. No allocation: this runs for every ray that
+/// meets a bend's bounds.
+pub fn roots_in(p: &[f64], lo: f64, hi: f64) -> Roots {
+    let mut out = Roots::default();
+    let Some(first) = p.iter().position(|&c| c != 0.0) else { return out };
     let p = &p[first..];
-    match p.len() {
-        0 | 1 => Vec::new(),
-        2 => {
-            let x = -p[1] / p[0];
-            if x >= lo && x <= hi { vec![x] } else { Vec::new() }
+    let deg = p.len() - 1;
+    if deg == 0 || deg > 4 {
+        return out;
+    }
+    if deg == 1 {
+        let x = -p[1] / p[0];
+        if x >= lo && x <= hi {
+            out.push(x);
         }
-        _ => {
-            let dp = derivative(p);
-            let mut cuts = vec![lo];
-            cuts.extend(roots_in(&dp, lo, hi));
-            cuts.push(hi);
-            let mut roots: Vec<f64> = Vec::new();
-            for w in cuts.windows(2) {
-                let (a, b) = (w[0], w[1]);
-                let (fa, fb) = (eval(p, a), eval(p, b));
-                let r = if fa == 0.0 {
-                    Some(a)
-                } else if (fa < 0.0) != (fb < 0.0) {
-                    Some(monotone_root(p, &dp, a, b, fa))
-                } else {
-                    None
-                };
-                if let Some(r) = r
-                    && roots.last().is_none_or(|&l| r - l > 1e-12)
-                {
-                    roots.push(r);
-                }
-            }
-            if let Some(&l) = roots.last()
-                && eval(p, hi) == 0.0
-                && hi - l > 1e-12
-            {
-                roots.push(hi);
-            }
-            roots
+        return out;
+    }
+    let mut dp = [0.0; 4];
+    for (i, &c) in p[..deg].iter().enumerate() {
+        dp[i] = c * (deg - i) as f64;
+    }
+    let dp = &dp[..deg];
+    let mut cuts = [0.0; 6];
+    cuts[0] = lo;
+    let crit = roots_in(dp, lo, hi);
+    let mut nc = 1;
+    for &c in crit.as_slice() {
+        cuts[nc] = c;
+        nc += 1;
+    }
+    cuts[nc] = hi;
+    nc += 1;
+    for w in cuts[..nc].windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let (fa, fb) = (eval(p, a), eval(p, b));
+        let r = if fa == 0.0 {
+            Some(a)
+        } else if (fa < 0.0) != (fb < 0.0) {
+            Some(monotone_root(p, dp, a, b, fa))
+        } else {
+            None
+        };
+        if let Some(r) = r
+            && out.last().is_none_or(|l| r - l > 1e-12)
+        {
+            out.push(r);
         }
     }
+    if let Some(l) = out.last()
+        && eval(p, hi) == 0.0
+        && hi - l > 1e-12
+    {
+        out.push(hi);
+    }
+    out
 }
 
 #[cfg(test)]
@@ -122,6 +149,7 @@ mod tests {
                 p = q;
             }
             let found = roots_in(&p, -4.0, 4.0);
+            let found = found.as_slice();
             assert_eq!(found.len(), 4, "seed {seed}: {r:?} -> {found:?}");
             for (a, b) in found.iter().zip(&r) {
                 // Conditioning of well-separated roots: ~1e-12 absolute.

@@ -119,6 +119,15 @@ impl Renderer {
     /// Light and truth images of one pose; `seed` and `frame` key the random
     /// streams of the multipath estimate.
     pub fn render_light(&self, pose: &CameraPose, seed: u64, frame: u64) -> (LightImage, TruthImages) {
+        self.render_light_with(pose, seed, frame, self.multipath)
+    }
+
+    /// Direct light only (and truth) of one pose.
+    pub fn render_light_direct(&self, pose: &CameraPose) -> (LightImage, TruthImages) {
+        self.render_light_with(pose, 0, 0, None)
+    }
+
+    fn render_light_with(&self, pose: &CameraPose, seed: u64, frame: u64, multipath: Option<(u32, u32)>) -> (LightImage, TruthImages) {
         let cam = &self.camera;
         let (w, h) = (cam.width, cam.height);
         let n2 = self.n_sub * self.n_sub;
@@ -129,7 +138,7 @@ impl Renderer {
         let inv = rot.inverse();
         let o = pose.position;
         let ambiguity = self.profile.ambiguity_range_m();
-        let mp = self.multipath.map(|(bounces, samples)| MultipathParams { bounces, samples: samples.div_ceil(n2 as u32).max(1), i0, modulation_hz: f });
+        let mp = multipath.map(|(bounces, samples)| MultipathParams { bounces, samples: samples.div_ceil(n2 as u32).max(1), i0, modulation_hz: f });
         let mut light = LightImage::zeros(w, h);
         let mut truth = TruthImages { range: vec![0.0; w * h], depth: vec![0.0; w * h], label: vec![0.0; w * h], range_direct: vec![0.0; w * h], normal: [vec![0.0; w * h], vec![0.0; w * h], vec![0.0; w * h]] };
         let [nx, ny, nz] = &mut truth.normal;
@@ -216,8 +225,30 @@ impl Renderer {
         let out = if self.profile.sensor.motion.enabled && self.profile.sensor.motion.tap_spacing_s > 0.0 && self.poses.len() > 1 {
             // Taps integrated one after another while the camera moves: tap k
             // sees the scene from the pose k * tap_spacing_s after the frame's.
+            // Its direct light is rendered from that pose; its indirect light
+            // is tap 0's (multipath changes by far less than its own
+            // sampling noise over the few centimetres of one exposure).
             let dt = self.profile.sensor.motion.tap_spacing_s;
-            let lights: Vec<LightImage> = (0..4).map(|k| if k == 0 { light.clone() } else { self.render_light(&self.trajectory.at_time(pose.time_s + k as f64 * dt), seed, index as u64 * 4 + k as u64).0 }).collect();
+            let indirect = self.multipath.map(|_| {
+                let (d0, _) = self.render_light_direct(&pose);
+                (light.re.iter().zip(&d0.re).map(|(a, b)| a - b).collect::<Vec<_>>(), light.im.iter().zip(&d0.im).map(|(a, b)| a - b).collect::<Vec<_>>(), light.dc.iter().zip(&d0.dc).map(|(a, b)| a - b).collect::<Vec<_>>())
+            });
+            let lights: Vec<LightImage> = (0..4)
+                .map(|k| {
+                    if k == 0 {
+                        return light.clone();
+                    }
+                    let (mut l, _) = self.render_light_direct(&self.trajectory.at_time(pose.time_s + k as f64 * dt));
+                    if let Some((re, im, dc)) = &indirect {
+                        for i in 0..l.re.len() {
+                            l.re[i] += re[i];
+                            l.im[i] += im[i];
+                            l.dc[i] += dc[i];
+                        }
+                    }
+                    l
+                })
+                .collect();
             self.sensor.read_out_taps([&lights[0], &lights[1], &lights[2], &lights[3]], seed, index as u64)
         } else {
             self.sensor.read_out(&light, seed, index as u64)
