@@ -31,6 +31,10 @@ pub enum Shape {
     Disk { c: DVec3, n: DVec3, r: f64 },
     /// Oriented box: centre, unit axes, half extents.
     Box { c: DVec3, axes: [DVec3; 3], half: [f64; 3] },
+    /// One-sided triangle `a, b, c`: only its front side, towards which
+    /// `(b - a) x (c - a)` points, is hit (as in [`crate::mesh`], whose
+    /// triangles face the free space). Rays reaching its back pass through.
+    Triangle { a: DVec3, b: DVec3, c: DVec3 },
 }
 
 /// What a primitive belongs to, for labels and truth.
@@ -105,6 +109,7 @@ impl Primitive {
                 );
                 (*c - e, *c + e)
             }
+            Shape::Triangle { a, b, c } => (a.min(*b).min(*c), a.max(*b).max(*c)),
         }
     }
 
@@ -264,6 +269,31 @@ impl Primitive {
                     out.push((t1, n1));
                 }
             }
+            Shape::Triangle { a, b, c } => {
+                // Moller-Trumbore in f64; back faces (d . n >= 0) are culled.
+                let (e1, e2) = (*b - *a, *c - *a);
+                let n = e1.cross(e2);
+                if d.dot(n) >= 0.0 {
+                    return;
+                }
+                let pv = d.cross(e2);
+                let det = e1.dot(pv);
+                let inv = 1.0 / det;
+                let tv = o - *a;
+                let u = tv.dot(pv) * inv;
+                if !(0.0..=1.0).contains(&u) {
+                    return;
+                }
+                let qv = tv.cross(e1);
+                let v = d.dot(qv) * inv;
+                if v < 0.0 || u + v > 1.0 {
+                    return;
+                }
+                let t = e2.dot(qv) * inv;
+                if t > tmin && t < tmax {
+                    out.push((t, n.normalize()));
+                }
+            }
         }
     }
 }
@@ -343,10 +373,25 @@ impl SceneGeometry {
         Self::from_prims(prims)
     }
 
+    /// A triangle mesh (from [`crate::mesh::tessellate`]) as one-sided
+    /// triangle primitives with the mesh's albedos and owners, so labels
+    /// and radiometry work as on the analytic geometry.
+    pub fn from_mesh(mesh: &crate::mesh::Mesh) -> SceneGeometry {
+        let prims = (0..mesh.triangles.len())
+            .map(|i| {
+                let [a, b, c] = mesh.triangle(i);
+                Primitive { shape: Shape::Triangle { a, b, c }, albedo: mesh.albedo[i], owner: mesh.owner[i], clip: Vec::new() }
+            })
+            .collect();
+        Self::from_prims(prims)
+    }
+
     /// Builds the BVH over `prims` (pipe primitives get their clip lists
     /// from overlapping bounds).
     pub fn from_prims(mut prims: Vec<Primitive>) -> SceneGeometry {
-        let pipes: Vec<usize> = (0..prims.len()).filter(|&i| matches!(prims[i].owner, Owner::Run(_) | Owner::Bend(_))).collect();
+        // Triangles (meshes) are already cut at junctions: they clip nothing
+        // and are clipped by nothing.
+        let pipes: Vec<usize> = (0..prims.len()).filter(|&i| matches!(prims[i].owner, Owner::Run(_) | Owner::Bend(_)) && !matches!(prims[i].shape, Shape::Triangle { .. })).collect();
         let bounds: Vec<(DVec3, DVec3)> = prims.iter().map(|p| p.bounds()).collect();
         let overlap = |i: usize, j: usize| {
             let (a, b) = (bounds[i], bounds[j]);

@@ -137,10 +137,10 @@ pub fn tessellate(net: &Network, segments: usize) -> Result<Mesh> {
             Shape::Disk { c, n, r } => {
                 let e1 = n.any_orthonormal_vector();
                 let e2 = n.cross(e1);
-                let facing = match p.owner {
-                    Owner::Cap(_) => -*n, // end caps face back into their run
-                    _ => *n,
-                };
+                // End caps: `n` points from the end node back into the run;
+                // plate faces: `n` is the face's outward normal. Either way
+                // the front side is `n`.
+                let facing = *n;
                 for j in 0..segments {
                     let (p0, p1) = (dpsi * j as f64, dpsi * (j + 1) as f64);
                     let a = *c + (e1 * p0.cos() + e2 * p0.sin()) * *r;
@@ -149,6 +149,7 @@ pub fn tessellate(net: &Network, segments: usize) -> Result<Mesh> {
                     mesh.tri(*c, a, b, p.albedo, p.owner);
                 }
             }
+            Shape::Triangle { a, b, c } => mesh.tri(*a, *b, *c, p.albedo, p.owner),
             Shape::Box { c, axes, half } => {
                 for k in 0..3 {
                     for s in [-1.0, 1.0] {

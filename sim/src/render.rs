@@ -69,10 +69,22 @@ pub struct Renderer {
 
 impl Renderer {
     pub fn new(scene: &Scene, profile: CameraProfile) -> Result<Renderer> {
+        Self::build(scene, profile, None)
+    }
+
+    /// The same renderer on other geometry of the same scene, e.g. its
+    /// tessellation (`SceneGeometry::from_mesh`): network, trajectory,
+    /// camera and radiometry are those of `scene`; only the surfaces that
+    /// rays hit come from `geom`.
+    pub fn with_geometry(scene: &Scene, profile: CameraProfile, geom: SceneGeometry) -> Result<Renderer> {
+        Self::build(scene, profile, Some(geom))
+    }
+
+    fn build(scene: &Scene, profile: CameraProfile, geom: Option<SceneGeometry>) -> Result<Renderer> {
         let net = Network::build(scene)?;
         let trajectory = trajectory::trajectory(scene, &net)?;
         let poses = trajectory.frames.clone();
-        let geom = SceneGeometry::from_network(&net);
+        let geom = geom.unwrap_or_else(|| SceneGeometry::from_network(&net));
         let camera = profile.camera();
         let n = profile.sensor.subpixel_n() as usize;
         let mut rays = Vec::with_capacity(camera.len() * n * n);
