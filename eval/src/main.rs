@@ -8,6 +8,7 @@ use std::process::ExitCode;
 use tofpipe_sim::output::{RenderOptions, render_dataset};
 
 mod bench;
+mod crosscheck;
 mod navigate;
 
 #[derive(Parser)]
@@ -74,6 +75,39 @@ enum Command {
         /// Also write each frame's deviation image (EXR).
         #[arg(long)]
         debug: bool,
+    },
+    /// Render one frame with tofpipe and with Mitsuba 3 (mitransient) and
+    /// compare depth, direct amplitude and multipath (writes DIR/report.json
+    /// and difference maps; exit status 1 on a mismatch).
+    Crosscheck {
+        #[arg(long)]
+        scene: PathBuf,
+        #[arg(long, default_value_t = 0)]
+        frame: usize,
+        /// Multipath samples per pixel, each renderer, each bounce setting.
+        #[arg(long, default_value_t = 2048)]
+        spp: u32,
+        /// Samples per pixel with unlimited bounces (default: --spp).
+        #[arg(long)]
+        spp_unlimited: Option<u32>,
+        /// Segments around each pipe's circumference of the shared mesh.
+        #[arg(long, default_value_t = 256)]
+        segments: usize,
+        /// Indirect bounces tofpipe renders against Mitsuba's unlimited depth.
+        #[arg(long, default_value_t = 8)]
+        unlimited_bounces: u32,
+        #[arg(long)]
+        out: PathBuf,
+        /// A deliberate error on the Mitsuba side: albedo=FACTOR or
+        /// camera_offset_m=D (along the view); the comparison must then fail.
+        #[arg(long, value_name = "KEY=VALUE")]
+        perturb: Vec<String>,
+        /// Python with the pinned packages (default: target/crosscheck-venv,
+        /// set up by eval/crosscheck/setup.sh when missing).
+        #[arg(long)]
+        python: Option<PathBuf>,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
     },
     /// Measure rendering speed (frames and rays per second, no file writing).
     Bench {
@@ -144,6 +178,10 @@ fn run(cli: Cli) -> Result<String, String> {
             Ok(format!("wrote {} triangles ({} segments, sagitta {:.1} um) to {}", mesh.triangles.len(), segments, mesh.sagitta_m * 1e6, out.display()))
         }
         Command::Navigate { data, out, config, debug } => navigate::run(&data, &out, config.as_deref(), debug),
+        Command::Crosscheck { scene, frame, spp, spp_unlimited, segments, unlimited_bounces, out, perturb, python, seed } => {
+            let (text, agree) = crosscheck::run(&crosscheck::Options { scene, frame, spp, spp_unlimited, segments, tof_unlimited_bounces: unlimited_bounces, out, perturb, python, seed })?;
+            if agree { Ok(text) } else { Err(format!("{text}\ncrosscheck: MISMATCH")) }
+        }
         Command::Bench { scene, camera, seconds, multipath, spp, draws } => match multipath {
             Some(b) => {
                 let path = scene.first().cloned().unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes/straight.toml"));

@@ -1,0 +1,166 @@
+#!/usr/bin/env python3
+"""Mitsuba 3 side of `tofpipe crosscheck`.
+
+Reads the scene spec written by tofpipe (spec.json: meshes as PLY per albedo,
+pinhole camera, point emitter, renders to do) and writes each render as raw
+little-endian float32 (row-major, height x width x channels) into the output
+folder, with mitsuba.json listing files, shapes, samples and timings.
+
+Renders (names as in the spec):
+  depth    aov integrator "dd.y:depth": distance along the pixel-centre ray
+  direct   direct integrator, one ray per pixel centre: radiance
+  phasor   transient_path + phasor_hdr_film at the modulation frequency:
+           channels (re, im, dc) of sum a exp(-i 2 pi f L / c), L = whole
+           optical path; `max_depth` as Mitsuba counts it (2 = direct only,
+           3 = one indirect bounce, -1 = unlimited); `passes` independent
+           passes of `spp` samples each (seeds differ), each written apart
+           so that tofpipe can estimate the noise.
+
+Usage: driver.py SPEC_JSON OUT_DIR
+"""
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+import mitsuba as mi
+
+mi.set_variant("llvm_ad_mono")
+import mitransient  # noqa: E402,F401  (registers transient_path, phasor_hdr_film)
+
+C = 299_792_458.0
+
+
+def sensor(spec, film, sampler):
+    cam = spec["camera"]
+    return {
+        "type": "perspective",
+        "fov": cam["fov_x_deg"],
+        "fov_axis": "x",
+        "principal_point_offset_x": cam["principal_point_offset"][0],
+        "principal_point_offset_y": cam["principal_point_offset"][1],
+        "near_clip": 1e-6,
+        "far_clip": 1e4,
+        "to_world": mi.ScalarTransform4f(cam["to_world"]),
+        "film": film,
+        "sampler": sampler,
+    }
+
+
+def scene_dict(spec, integrator, film, sampler):
+    d = {"type": "scene", "integrator": integrator, "sensor": sensor(spec, film, sampler)}
+    em = spec["emitter"]
+    d["light"] = {"type": "point", "position": em["position"], "intensity": {"type": "uniform", "value": em["intensity"]}}
+    for k, m in enumerate(spec["meshes"]):
+        d[f"mesh{k}"] = {
+            "type": "ply",
+            "filename": m["file"],
+            # The facets' own normals, as tofpipe's triangles use: no
+            # smoothing across facets.
+            "face_normals": True,
+            "bsdf": {"type": "diffuse", "reflectance": {"type": "uniform", "value": m["albedo"]}},
+        }
+    return d
+
+
+def hdr(spec):
+    cam = spec["camera"]
+    return {"type": "hdrfilm", "width": cam["width"], "height": cam["height"], "pixel_format": "luminance", "rfilter": {"type": "box"}}
+
+
+def centre_sampler():
+    # One sample per pixel at the pixel centre (x + 0.5 in Mitsuba's pixel
+    # coordinates, which is tofpipe's integer pixel centre).
+    return {"type": "stratified", "sample_count": 1, "jitter": False}
+
+
+def render_depth(spec):
+    s = mi.load_dict(scene_dict(spec, {"type": "aov", "aovs": "dd.y:depth"}, hdr(spec), centre_sampler()))
+    img = np.array(mi.render(s, spp=1))
+    return img[..., -1:]
+
+
+def render_direct(spec):
+    s = mi.load_dict(scene_dict(spec, {"type": "direct", "emitter_samples": 1, "bsdf_samples": 0}, hdr(spec), centre_sampler()))
+    img = np.array(mi.render(s, spp=1))
+    return img[..., :1]
+
+
+def render_phasor(spec, r, seed):
+    cam = spec["camera"]
+    f = spec["modulation_hz"]
+    film = {
+        "type": "phasor_hdr_film",
+        "width": cam["width"],
+        "height": cam["height"],
+        # Three bins of c / (3 f): the FFT frequencies are exactly {0, f/c}.
+        "temporal_bins": 3,
+        "bin_width_opl": C / (3.0 * f),
+        "start_opl": 0.0,
+        "wl_mean": C / f,
+        "wl_sigma": 1e6,
+        "rfilter": {"type": "box"},
+    }
+    if r.get("sampler") == "grid":
+        n = int(round(math.sqrt(r["spp"])))
+        sampler = {"type": "stratified", "sample_count": n * n, "jitter": False}
+    else:
+        sampler = {"type": "independent", "sample_count": r["spp"]}
+    integ = {"type": "transient_path", "max_depth": r["max_depth"], "camera_unwarp": False}
+    if r["max_depth"] < 0:
+        integ["rr_depth"] = r.get("rr_depth", 5)
+    s = mi.load_dict(scene_dict(spec, integ, film, sampler))
+    out = mi.render(s, spp=r["spp"], seed=seed)
+    # render() returns (steady, phasors); phasors: (H, W, n_freq, 2).
+    _steady, ph = out
+    ph = np.array(ph)
+    freqs = np.array(s.sensors()[0].film().frequencies).ravel()
+    k = int(np.argmax(np.abs(freqs)))
+    want = f / C
+    if abs(freqs[k] - want) > 1e-6 * want:
+        raise SystemExit(f"phasor film frequencies {freqs}, want {want}")
+    dc = ph[:, :, int(np.argmin(np.abs(freqs))), 0]
+    return np.stack([ph[:, :, k, 0], ph[:, :, k, 1], dc], axis=-1)
+
+
+def main():
+    spec_path, out_dir = sys.argv[1], sys.argv[2]
+    with open(spec_path) as fh:
+        spec = json.load(fh)
+    base = os.path.dirname(os.path.abspath(spec_path))
+    for m in spec["meshes"]:
+        m["file"] = os.path.join(base, m["file"])
+    os.makedirs(out_dir, exist_ok=True)
+    index = {"mitsuba": mi.__version__, "variant": mi.variant(), "renders": []}
+    for r in spec["renders"]:
+        t0 = time.perf_counter()
+        files = []
+        times = []
+        if r["kind"] == "depth":
+            imgs = [render_depth(spec)]
+        elif r["kind"] == "direct":
+            imgs = [render_direct(spec)]
+        elif r["kind"] == "phasor":
+            imgs = []
+            for p in range(r.get("passes", 1)):
+                tp = time.perf_counter()
+                imgs.append(render_phasor(spec, r, seed=r.get("seed", 0) * 1000 + p))
+                times.append(time.perf_counter() - tp)
+        else:
+            raise SystemExit(f"unknown render kind {r['kind']}")
+        for p, img in enumerate(imgs):
+            name = f"{r['name']}_{p}.f32"
+            np.ascontiguousarray(img, dtype="<f4").tofile(os.path.join(out_dir, name))
+            files.append(name)
+        entry = dict(r)
+        entry.update({"files": files, "shape": list(imgs[0].shape), "seconds": time.perf_counter() - t0, "pass_seconds": times})
+        index["renders"].append(entry)
+        print(f"mitsuba {r['name']}: {entry['seconds']:.2f} s", file=sys.stderr, flush=True)
+    with open(os.path.join(out_dir, "mitsuba.json"), "w") as fh:
+        json.dump(index, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()

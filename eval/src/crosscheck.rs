@@ -1,0 +1,665 @@
+//! `tofpipe crosscheck`: the same frame rendered by tofpipe and by Mitsuba 3
+//! (with mitransient), compared quantity by quantity.
+//!
+//! * Export: the frame's geometry tessellated into triangles (one PLY per
+//!   albedo), the pinhole camera, the point emitter at the camera centre
+//!   (radiant intensity `pi * I0`, so that Mitsuba's radiance
+//!   `rho / pi * I * cos / d^2` equals tofpipe's amplitude
+//!   `rho * I0 * cos / d^2`: the global scale between the two is exactly 1)
+//!   and the albedos, as `spec.json`, read by `eval/crosscheck/driver.py`.
+//! * tofpipe renders the same frame on the same triangles (vertices rounded
+//!   to f32 as in the PLY) and on its analytic geometry.
+//! * Compared: depth along the pixel-centre ray, direct amplitude at the
+//!   pixel centre, and the multipath range error (range of the whole
+//!   phasor minus range of the direct phasor over the pixel) with 1 and 2
+//!   indirect bounces and without a limit, as image means and ring / label
+//!   region means, with the noise of each estimate from independent passes.
+//!
+//! Camera conventions: tofpipe's camera frame is x right, y down, z forward
+//! with pixel centres at integer coordinates; Mitsuba's is x left, y up,
+//! z forward with pixel centres at +0.5. The camera-to-world matrix given
+//! to Mitsuba is therefore `R diag(-1, -1, 1)` (a half turn about the view
+//! axis), and a principal point at tofpipe's `((W - 1) / 2, (H - 1) / 2)` is
+//! Mitsuba's film centre.
+
+use serde_json::{Value, json};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+use tofpipe_sim::geometry::SceneGeometry;
+use tofpipe_sim::mesh::{Mesh, tessellate};
+use tofpipe_sim::network::Network;
+use tofpipe_sim::profile::{C, CameraProfile};
+use tofpipe_sim::render::Renderer;
+use tofpipe_sim::scene::Scene;
+use tofpipe_sim::sensor::{phase_of, range_of_phase};
+
+/// Tolerances of the must-show checks (issue 4).
+pub const DEPTH_TOL_MM: f64 = 0.5;
+pub const AMPLITUDE_TOL_REL: f64 = 0.005;
+pub const MULTIPATH_TOL_MM: f64 = 1.0;
+pub const MULTIPATH_TOL_REL: f64 = 0.05;
+/// Round-off allowance of the analytic depth check on top of the sagitta
+/// (Mitsuba intersects in f32: ~1e-6 relative, a few um at 3 m).
+pub const ANALYTIC_SLACK_MM: f64 = 0.05;
+/// Sub-pixel grid (n x n) over which both renderers integrate the multipath
+/// phasors: tofpipe with `sensor.subpixel.n = n`, Mitsuba's direct phasor
+/// with a stratified n x n sampler without jitter (the same points).
+pub const SUBPIXEL_N: u32 = 4;
+/// Largest number of samples per pixel in one Mitsuba render call.
+pub const MAX_PASS_SPP: u32 = 512;
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct Options {
+    pub scene: PathBuf,
+    pub frame: usize,
+    /// Multipath samples per pixel (each renderer, each bounce setting).
+    pub spp: u32,
+    /// Samples per pixel of the unlimited-bounce render (default: spp).
+    pub spp_unlimited: Option<u32>,
+    /// Tessellation: segments around each pipe.
+    pub segments: usize,
+    /// Bounces tofpipe uses for the "unlimited" comparison.
+    pub tof_unlimited_bounces: u32,
+    pub out: PathBuf,
+    /// Deliberate errors on the Mitsuba side: `albedo=FACTOR`,
+    /// `camera_offset_m=D` (along the view direction).
+    pub perturb: Vec<String>,
+    /// Python of the venv with the pinned packages (default
+    /// target/crosscheck-venv/bin/python, created by
+    /// eval/crosscheck/setup.sh when missing).
+    pub python: Option<PathBuf>,
+    pub seed: u64,
+}
+
+/// One bounce setting: tofpipe's indirect bounces and Mitsuba's max_depth.
+#[derive(Debug, Clone, Copy)]
+pub struct Setting {
+    pub key: &'static str,
+    pub tof_bounces: u32,
+    pub mi_max_depth: i32,
+    /// Part of the must-show checks (unlimited bounces are only reported).
+    pub checked: bool,
+}
+
+pub fn settings(tof_unlimited: u32) -> [Setting; 3] {
+    [
+        Setting { key: "bounces_1", tof_bounces: 1, mi_max_depth: 3, checked: true },
+        Setting { key: "bounces_2", tof_bounces: 2, mi_max_depth: 4, checked: true },
+        Setting { key: "unlimited", tof_bounces: tof_unlimited, mi_max_depth: -1, checked: false },
+    ]
+}
+
+/// Independent passes of a phasor estimate: per pass (re, im) per pixel.
+#[derive(Debug, Clone, Default)]
+pub struct Passes {
+    pub re: Vec<Vec<f64>>,
+    pub im: Vec<Vec<f64>>,
+    pub spp_per_pass: u32,
+    pub seconds: f64,
+}
+
+/// One renderer's images of the frame.
+#[derive(Debug, Clone, Default)]
+pub struct Side {
+    /// Distance along the pixel-centre ray (m); 0 where the ray escapes.
+    pub depth: Vec<f64>,
+    /// Direct amplitude (tofpipe units) at the pixel centre.
+    pub direct: Vec<f64>,
+    /// Range of the direct phasor over the pixel's sub-pixel grid (m).
+    pub direct_range: Vec<f64>,
+    /// Per bounce setting, the passes of the whole phasor.
+    pub multipath: Vec<Passes>,
+}
+
+pub struct Frame {
+    pub width: usize,
+    pub height: usize,
+    pub cx: f64,
+    pub cy: f64,
+    pub modulation_hz: f64,
+    /// tofpipe's labels on the mesh (region averages).
+    pub label: Vec<f32>,
+    /// Analytic geometry: label and cos of incidence at the pixel centre.
+    pub label_analytic: Vec<f32>,
+    pub cos_analytic: Vec<f64>,
+    pub sagitta_m: f64,
+}
+
+fn wrap(x: f64, period: f64) -> f64 {
+    x - period * (x / period).round()
+}
+
+fn range_of(re: f64, im: f64, f: f64) -> f64 {
+    range_of_phase(phase_of(re, im), f)
+}
+
+/// Multipath range error per pixel (m) of the mean phasor of `passes`
+/// (or of pass `only`), against `direct_range`.
+fn range_error(p: &Passes, direct_range: &[f64], f: f64, only: Option<usize>) -> Vec<f64> {
+    let amb = C / (2.0 * f);
+    let ks: Vec<usize> = match only {
+        Some(k) => vec![k],
+        None => (0..p.re.len()).collect(),
+    };
+    (0..direct_range.len())
+        .map(|i| {
+            let (re, im) = ks.iter().fold((0.0, 0.0), |(a, b), &k| (a + p.re[k][i], b + p.im[k][i]));
+            wrap(range_of(re, im, f) - direct_range[i], amb)
+        })
+        .collect()
+}
+
+fn quantile(mut v: Vec<f64>, q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len().max(1) as f64
+}
+
+fn std_err(v: &[f64]) -> f64 {
+    let n = v.len() as f64;
+    if n < 2.0 {
+        return f64::NAN;
+    }
+    let m = mean(v);
+    (v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0) / n).sqrt()
+}
+
+/// Regions for the averages: rings of radius (px) about the principal
+/// point, and tofpipe's labels.
+pub const RINGS_PX: [f64; 6] = [0.0, 20.0, 40.0, 60.0, 80.0, f64::INFINITY];
+
+fn regions(fr: &Frame, valid: &[bool]) -> Vec<(String, Vec<usize>)> {
+    let mut out = vec![("image".to_string(), (0..valid.len()).filter(|&i| valid[i]).collect::<Vec<_>>())];
+    for k in 0..RINGS_PX.len() - 1 {
+        let (lo, hi) = (RINGS_PX[k], RINGS_PX[k + 1]);
+        let px: Vec<usize> = (0..valid.len())
+            .filter(|&i| {
+                let (c, r) = ((i % fr.width) as f64, (i / fr.width) as f64);
+                let rad = (c - fr.cx).hypot(r - fr.cy);
+                valid[i] && rad >= lo && rad < hi
+            })
+            .collect();
+        let name = if hi.is_finite() { format!("ring_{lo:.0}_{hi:.0}px") } else { format!("ring_{lo:.0}px_out") };
+        out.push((name, px));
+    }
+    for (code, name) in [(1.0, "label_pipe_wall"), (2.0, "label_branch_or_bend"), (3.0, "label_end_wall"), (4.0, "label_obstacle")] {
+        let px: Vec<usize> = (0..valid.len()).filter(|&i| valid[i] && fr.label[i] == code).collect();
+        out.push((name.to_string(), px));
+    }
+    // Regions under 50 pixels are too noisy to mean anything.
+    out.retain(|(_, px)| px.len() >= 50);
+    out
+}
+
+/// Mean of the error image over `px` and its standard error from the
+/// spread of the per-pass means.
+fn region_stat(all: &[f64], per_pass: &[Vec<f64>], px: &[usize]) -> (f64, f64) {
+    let m = px.iter().map(|&i| all[i]).sum::<f64>() / px.len() as f64;
+    let means: Vec<f64> = per_pass.iter().map(|e| px.iter().map(|&i| e[i]).sum::<f64>() / px.len() as f64).collect();
+    (m, std_err(&means))
+}
+
+/// Median over `px` of the per-pixel standard deviation of one pass.
+fn per_pass_pixel_noise(per_pass: &[Vec<f64>], px: &[usize]) -> f64 {
+    let k = per_pass.len() as f64;
+    if k < 2.0 {
+        return f64::NAN;
+    }
+    let sd: Vec<f64> = px
+        .iter()
+        .map(|&i| {
+            let m = per_pass.iter().map(|e| e[i]).sum::<f64>() / k;
+            (per_pass.iter().map(|e| (e[i] - m).powi(2)).sum::<f64>() / (k - 1.0)).sqrt()
+        })
+        .collect();
+    quantile(sd, 0.5)
+}
+
+/// The comparison of tofpipe (`mesh` on the shared triangles, `analytic`
+/// on its own geometry) with Mitsuba (`mi`). Returns the report; its
+/// `agree` is false when any must-show check fails.
+pub fn compare(fr: &Frame, mesh: &Side, analytic: &Side, mi: &Side, sets: &[Setting]) -> Value {
+    let n = fr.width * fr.height;
+    let f = fr.modulation_hz;
+    let mut failures: Vec<String> = Vec::new();
+    // Depth on the shared mesh.
+    let hit = |s: &Side, i: usize| s.depth[i] > 0.0;
+    let hit_mismatch = (0..n).filter(|&i| hit(mesh, i) != hit(mi, i)).count();
+    let both: Vec<usize> = (0..n).filter(|&i| hit(mesh, i) && hit(mi, i)).collect();
+    let depth_diff: Vec<f64> = (0..n).map(|i| if hit(mesh, i) && hit(mi, i) { mesh.depth[i] - mi.depth[i] } else { 0.0 }).collect();
+    let depth_abs: Vec<f64> = both.iter().map(|&i| depth_diff[i].abs() * 1e3).collect();
+    let depth_max = depth_abs.iter().cloned().fold(0.0, f64::max);
+    if depth_max > DEPTH_TOL_MM || hit_mismatch > 0 {
+        failures.push(format!("depth: max |diff| {depth_max:.3} mm (tolerance {DEPTH_TOL_MM}), {hit_mismatch} pixels hit in one renderer only"));
+    }
+    // Depth of the analytic geometry: inside the true surface by at most
+    // the sagitta, measured along the surface normal, where both see the
+    // same surface (junction openings are cut to within one facet).
+    let same: Vec<usize> = both.iter().copied().filter(|&i| hit(analytic, i) && fr.label_analytic[i] == fr.label[i]).collect();
+    let gaps: Vec<f64> = same.iter().map(|&i| (analytic.depth[i] - mi.depth[i]) * fr.cos_analytic[i] * 1e3).collect();
+    let gap_max = gaps.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let gap_min = gaps.iter().cloned().fold(f64::INFINITY, f64::min);
+    let an_abs_max = same.iter().map(|&i| (analytic.depth[i] - mi.depth[i]).abs() * 1e3).fold(0.0, f64::max);
+    let sag_mm = fr.sagitta_m * 1e3;
+    if gap_max > sag_mm + ANALYTIC_SLACK_MM || gap_min < -ANALYTIC_SLACK_MM {
+        failures.push(format!("analytic depth: normal gap {gap_min:.4}..{gap_max:.4} mm outside 0..sagitta {sag_mm:.4} mm"));
+    }
+    // Direct amplitude, global scale fixed by the units: 1.
+    let scale = 1.0;
+    let lit: Vec<usize> = both.iter().copied().filter(|&i| mesh.direct[i] > 0.0).collect();
+    let amp_rel: Vec<f64> = (0..n).map(|i| if mesh.direct[i] > 0.0 && hit(mi, i) { mi.direct[i] * scale / mesh.direct[i] - 1.0 } else { 0.0 }).collect();
+    let amp_abs: Vec<f64> = lit.iter().map(|&i| amp_rel[i].abs()).collect();
+    let amp_max = amp_abs.iter().cloned().fold(0.0, f64::max);
+    let fitted = quantile(lit.iter().map(|&i| mi.direct[i] / mesh.direct[i]).collect(), 0.5);
+    if amp_max > AMPLITUDE_TOL_REL {
+        failures.push(format!("amplitude: max relative diff {amp_max:.5} (tolerance {AMPLITUDE_TOL_REL})"));
+    }
+    let an_lit: Vec<usize> = same.iter().copied().filter(|&i| analytic.direct[i] > 0.0).collect();
+    let an_amp: Vec<f64> = an_lit.iter().map(|&i| (mi.direct[i] / analytic.direct[i] - 1.0).abs()).collect();
+    // Multipath.
+    let valid: Vec<bool> = (0..n).map(|i| hit(mesh, i) && hit(mi, i) && mesh.direct[i] > 0.0).collect();
+    let regs = regions(fr, &valid);
+    let mut mp = serde_json::Map::new();
+    for (s, set) in sets.iter().enumerate() {
+        let (Some(tp), Some(mp_mi)) = (mesh.multipath.get(s), mi.multipath.get(s)) else { continue };
+        let e_tof = range_error(tp, &mesh.direct_range, f, None);
+        let e_mi = range_error(mp_mi, &mi.direct_range, f, None);
+        let pp_tof: Vec<Vec<f64>> = (0..tp.re.len()).map(|k| range_error(tp, &mesh.direct_range, f, Some(k))).collect();
+        let pp_mi: Vec<Vec<f64>> = (0..mp_mi.re.len()).map(|k| range_error(mp_mi, &mi.direct_range, f, Some(k))).collect();
+        let diff: Vec<f64> = (0..n).map(|i| if valid[i] { e_tof[i] - e_mi[i] } else { 0.0 }).collect();
+        let absd: Vec<f64> = (0..n).filter(|&i| valid[i]).map(|i| diff[i].abs() * 1e3).collect();
+        let image_px = &regs[0].1;
+        let (noise_tof, noise_mi) = (per_pass_pixel_noise(&pp_tof, image_px) * 1e3, per_pass_pixel_noise(&pp_mi, image_px) * 1e3);
+        let mut rows = serde_json::Map::new();
+        let mut ok_all = true;
+        let mut meaningful_all = true;
+        for (name, px) in &regs {
+            let (mt, st) = region_stat(&e_tof, &pp_tof, px);
+            let (mm, sm) = region_stat(&e_mi, &pp_mi, px);
+            let tol = (MULTIPATH_TOL_MM * 1e-3).max(MULTIPATH_TOL_REL * mm.abs());
+            let d = mt - mm;
+            let sigma = st.hypot(sm);
+            let ok = d.abs() <= tol;
+            let meaningful = 3.0 * sigma <= tol;
+            ok_all &= ok;
+            meaningful_all &= meaningful;
+            rows.insert(
+                name.clone(),
+                json!({
+                    "pixels": px.len(),
+                    "tofpipe_mean_mm": mt * 1e3, "tofpipe_se_mm": st * 1e3,
+                    "mitsuba_mean_mm": mm * 1e3, "mitsuba_se_mm": sm * 1e3,
+                    "diff_mm": d * 1e3, "diff_sigma_mm": sigma * 1e3, "tolerance_mm": tol * 1e3,
+                    "within": ok, "noise_small_enough": meaningful,
+                }),
+            );
+            if set.checked && !ok {
+                failures.push(format!("{} {name}: tofpipe {:.2} mm vs mitsuba {:.2} mm (diff {:.2} +- {:.2}, tolerance {:.2})", set.key, mt * 1e3, mm * 1e3, d * 1e3, sigma * 1e3, tol * 1e3));
+            }
+        }
+        let img = &rows["image"];
+        mp.insert(
+            set.key.to_string(),
+            json!({
+                "tofpipe_bounces": set.tof_bounces, "mitsuba_max_depth": set.mi_max_depth, "checked": set.checked,
+                "tofpipe_spp": tp.spp_per_pass as usize * tp.re.len(), "tofpipe_passes": tp.re.len(), "tofpipe_seconds": tp.seconds,
+                "mitsuba_spp": mp_mi.spp_per_pass as usize * mp_mi.re.len(), "mitsuba_passes": mp_mi.re.len(), "mitsuba_seconds": mp_mi.seconds,
+                "multipath_mean_abs_diff_mm": mean(&absd), "multipath_p95_abs_diff_mm": quantile(absd.clone(), 0.95),
+                "tofpipe_mean_range_error_mm": img["tofpipe_mean_mm"], "tofpipe_mean_range_error_se_mm": img["tofpipe_se_mm"],
+                "mitsuba_mean_range_error_mm": img["mitsuba_mean_mm"], "mitsuba_mean_range_error_se_mm": img["mitsuba_se_mm"],
+                "tofpipe_pixel_noise_median_mm": noise_tof / (tp.re.len() as f64).sqrt(),
+                "mitsuba_pixel_noise_median_mm": noise_mi / (mp_mi.re.len() as f64).sqrt(),
+                "tofpipe_pixel_noise_per_pass_mm": noise_tof, "mitsuba_pixel_noise_per_pass_mm": noise_mi,
+                "all_regions_within": ok_all, "all_regions_noise_small_enough": meaningful_all,
+                "regions": rows,
+            }),
+        );
+    }
+    json!({
+        "agree": failures.is_empty(),
+        "failures": failures,
+        "pixels": n,
+        "depth_max_abs_mm": depth_max,
+        "depth_p95_abs_mm": quantile(depth_abs, 0.95),
+        "depth_hit_mismatch_pixels": hit_mismatch,
+        "depth_analytic_max_abs_mm": an_abs_max,
+        "depth_analytic_normal_gap_min_mm": gap_min,
+        "depth_analytic_normal_gap_max_mm": gap_max,
+        "depth_analytic_compared_pixels": same.len(),
+        "depth_analytic_other_surface_pixels": both.len() - same.len(),
+        "sagitta_mm": sag_mm,
+        "amplitude_scale": scale,
+        "amplitude_scale_fitted_median": fitted,
+        "amplitude_max_rel": amp_max,
+        "amplitude_p95_rel": quantile(amp_abs, 0.95),
+        "amplitude_analytic_max_rel": an_amp.iter().cloned().fold(0.0, f64::max),
+        "amplitude_analytic_p95_rel": quantile(an_amp, 0.95),
+        "multipath": mp,
+    })
+}
+
+/// Diverging colour map (blue - white - red) of `v / scale`; pixels
+/// `!valid` are grey.
+pub fn write_diff_png(path: &Path, w: usize, h: usize, v: &[f64], valid: &[bool], scale: f64) -> Result<(), String> {
+    let mut img = image::RgbImage::new(w as u32, h as u32);
+    for i in 0..w * h {
+        let px = if !valid[i] {
+            [96, 96, 96]
+        } else {
+            let x = (v[i] / scale).clamp(-1.0, 1.0);
+            let a = (255.0 * (1.0 - x.abs())).round() as u8;
+            if x >= 0.0 { [255, a, a] } else { [a, a, 255] }
+        };
+        img.put_pixel((i % w) as u32, (i / w) as u32, image::Rgb(px));
+    }
+    img.save(path).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Build folder (target/ of the workspace, or CARGO_TARGET_DIR).
+pub fn target_dir() -> PathBuf {
+    std::env::var_os("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target"))
+}
+
+fn libllvm19() -> Option<PathBuf> {
+    if let Some(p) = std::env::var_os("DRJIT_LIBLLVM_PATH") {
+        return Some(PathBuf::from(p));
+    }
+    let dir = Path::new("/usr/lib/x86_64-linux-gnu");
+    let mut found: Vec<PathBuf> = std::fs::read_dir(dir).ok()?.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.file_name().and_then(|f| f.to_str()).is_some_and(|f| f.starts_with("libLLVM") && f.contains("19"))).collect();
+    found.sort();
+    found.into_iter().next()
+}
+
+/// Passes: at least 4 (for the noise), each at most MAX_PASS_SPP and a
+/// multiple of the sub-pixel grid.
+pub fn passes_for(spp: u32) -> (u32, u32) {
+    let n2 = SUBPIXEL_N * SUBPIXEL_N;
+    let passes = spp.div_ceil(MAX_PASS_SPP).max(4);
+    let per = spp.div_ceil(passes).div_ceil(n2).max(1) * n2;
+    (passes, per)
+}
+
+/// tofpipe's side: depth, direct amplitude (pixel centre), direct range
+/// over the sub-pixel grid and the multipath passes.
+pub fn tofpipe_side(scene: &Scene, geom: impl Fn() -> Option<SceneGeometry>, frame: usize, sets: &[Setting], spp: &[u32], seed: u64) -> Result<(Side, Vec<f32>, Vec<f64>), String> {
+    let e = |e: tofpipe_sim::SimError| e.to_string();
+    let mk = |sets_: &[String]| -> Result<Renderer, String> {
+        let p = CameraProfile::load("ideal", sets_).map_err(e)?;
+        match geom() {
+            Some(g) => Renderer::with_geometry(scene, p, g).map_err(e),
+            None => Renderer::new(scene, p).map_err(e),
+        }
+    };
+    let r1 = mk(&[])?;
+    let pose = r1.pose(frame).map_err(e)?;
+    let (light, truth) = r1.render_light(&pose, seed, frame as u64);
+    let depth: Vec<f64> = truth.range.iter().map(|&t| t as f64).collect();
+    let n = depth.len();
+    let cos: Vec<f64> = (0..n)
+        .map(|i| {
+            let (c, r) = (i % r1.camera.width, i / r1.camera.width);
+            let d = r1.camera.pixel_ray(c, r);
+            -(d.x * truth.normal[0][i] as f64 + d.y * truth.normal[1][i] as f64 + d.z * truth.normal[2][i] as f64)
+        })
+        .collect();
+    let mut rn = mk(&["sensor.subpixel.enabled=true".to_string(), format!("sensor.subpixel.n={SUBPIXEL_N}")])?;
+    let (_, tn) = rn.render_light(&pose, seed, frame as u64);
+    let direct_range: Vec<f64> = tn.range_direct.iter().map(|&t| t as f64).collect();
+    let mut multipath = Vec::new();
+    for (s, set) in sets.iter().enumerate() {
+        let (passes, per) = passes_for(spp[s]);
+        rn.multipath = Some((set.tof_bounces, per));
+        let t0 = Instant::now();
+        let mut p = Passes { spp_per_pass: per, ..Default::default() };
+        for k in 0..passes {
+            let (l, _) = rn.render_light(&pose, seed.wrapping_add(1 + s as u64 * 1000 + k as u64), frame as u64);
+            p.re.push(l.re);
+            p.im.push(l.im);
+        }
+        p.seconds = t0.elapsed().as_secs_f64();
+        multipath.push(p);
+    }
+    Ok((Side { depth, direct: light.dc.clone(), direct_range, multipath }, truth.label, cos))
+}
+
+fn read_f32(path: &Path, n: usize, ch: usize) -> Result<Vec<f32>, String> {
+    let b = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    if b.len() != n * ch * 4 {
+        return Err(format!("{}: {} bytes, want {}", path.display(), b.len(), n * ch * 4));
+    }
+    Ok(b.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
+}
+
+/// Runs the Mitsuba driver on `spec` and reads its images back.
+fn mitsuba_side(python: &Path, dir: &Path, n: usize, f: f64, sets: &[Setting]) -> Result<Side, String> {
+    let driver = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("crosscheck/driver.py");
+    let home = target_dir().join("crosscheck-home");
+    std::fs::create_dir_all(&home).map_err(|e| e.to_string())?;
+    let mut cmd = Command::new(python);
+    cmd.arg(&driver).arg(dir.join("spec.json")).arg(dir.join("mitsuba")).env("HOME", &home);
+    if let Some(l) = libllvm19() {
+        cmd.env("DRJIT_LIBLLVM_PATH", l);
+    }
+    let st = cmd.status().map_err(|e| format!("{}: {e}", python.display()))?;
+    if !st.success() {
+        return Err(format!("the Mitsuba driver failed ({st})"));
+    }
+    let mdir = dir.join("mitsuba");
+    let idx: Value = serde_json::from_str(&std::fs::read_to_string(mdir.join("mitsuba.json")).map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
+    let renders = idx["renders"].as_array().ok_or("mitsuba.json: no renders")?;
+    let get = |name: &str| renders.iter().find(|r| r["name"] == name).ok_or(format!("mitsuba.json: no render {name}"));
+    let files = |r: &Value| -> Vec<PathBuf> { r["files"].as_array().map(|a| a.iter().filter_map(|f| f.as_str()).map(|f| mdir.join(f)).collect()).unwrap_or_default() };
+    let one = |name: &str, ch: usize| -> Result<Vec<f32>, String> { read_f32(&files(get(name)?)[0], n, ch) };
+    let depth = one("depth", 1)?.iter().map(|&v| v as f64).collect();
+    let direct = one("direct", 1)?.iter().map(|&v| v as f64).collect();
+    let d2 = one("direct_phasor", 3)?;
+    let direct_range = (0..n).map(|i| range_of(d2[3 * i] as f64, d2[3 * i + 1] as f64, f)).collect();
+    let mut multipath = Vec::new();
+    for set in sets {
+        let r = get(set.key)?;
+        let mut p = Passes { spp_per_pass: r["spp"].as_u64().unwrap_or(0) as u32, seconds: r["seconds"].as_f64().unwrap_or(0.0), ..Default::default() };
+        for file in files(r) {
+            let v = read_f32(&file, n, 3)?;
+            p.re.push((0..n).map(|i| v[3 * i] as f64).collect());
+            p.im.push((0..n).map(|i| v[3 * i + 1] as f64).collect());
+        }
+        multipath.push(p);
+    }
+    Ok(Side { depth, direct, direct_range, multipath })
+}
+
+fn parse_perturb(p: &[String]) -> Result<(f64, f64), String> {
+    let (mut albedo, mut offset) = (1.0, 0.0);
+    for s in p {
+        let (k, v) = s.split_once('=').ok_or(format!("--perturb {s}: expected KEY=VALUE"))?;
+        let v: f64 = v.parse().map_err(|_| format!("--perturb {s}: not a number"))?;
+        match k {
+            "albedo" => albedo = v,
+            "camera_offset_m" => offset = v,
+            _ => return Err(format!("--perturb {k}: known keys are albedo (factor), camera_offset_m (along the view)")),
+        }
+    }
+    Ok((albedo, offset))
+}
+
+/// Mesh with vertices rounded to f32, as the PLY stores them.
+fn f32_mesh(mut m: Mesh) -> Mesh {
+    for v in &mut m.vertices {
+        *v = v.as_vec3().as_dvec3();
+    }
+    m
+}
+
+/// Writes spec.json and the PLYs; returns the spec.
+#[allow(clippy::too_many_arguments)]
+fn export(dir: &Path, scene_name: &str, mesh: &Mesh, r: &Renderer, frame: usize, sets: &[Setting], spp: &[u32], perturb: (f64, f64), seed: u64) -> Result<Value, String> {
+    let cam = &r.camera;
+    if (cam.fx - cam.fy).abs() > 1e-9 || cam.distortion != Default::default() {
+        return Err("crosscheck supports square pixels without distortion only".into());
+    }
+    let ppo = [(cam.cx + 0.5 - cam.width as f64 / 2.0) / cam.width as f64, (cam.cy + 0.5 - cam.height as f64 / 2.0) / cam.height as f64];
+    if ppo[0].abs() > 1e-12 || ppo[1].abs() > 1e-12 {
+        return Err("crosscheck supports a centred principal point ((W - 1) / 2, (H - 1) / 2) only".into());
+    }
+    let pose = r.pose(frame).map_err(|e| e.to_string())?;
+    let rot = pose.rotation;
+    let (xm, ym, zm) = (-(rot * glam::DVec3::X), -(rot * glam::DVec3::Y), rot * glam::DVec3::Z);
+    let p = pose.position + zm * perturb.1;
+    let to_world = json!([[xm.x, ym.x, zm.x, p.x], [xm.y, ym.y, zm.y, p.y], [xm.z, ym.z, zm.z, p.z], [0.0, 0.0, 0.0, 1.0]]);
+    let mut albedos: Vec<f64> = mesh.albedo.clone();
+    albedos.sort_by(f64::total_cmp);
+    albedos.dedup();
+    let mut meshes = Vec::new();
+    for (k, &a) in albedos.iter().enumerate() {
+        let name = format!("mesh_{k}.ply");
+        mesh.write_ply_filtered(&dir.join(&name), |i| mesh.albedo[i] == a).map_err(|e| e.to_string())?;
+        meshes.push(json!({"file": name, "albedo": a * perturb.0}));
+    }
+    let i0 = r.profile.emitter.intensity;
+    let fov = 2.0 * (cam.width as f64 / (2.0 * cam.fx)).atan().to_degrees();
+    let mut renders = vec![
+        json!({"name": "depth", "kind": "depth"}),
+        json!({"name": "direct", "kind": "direct"}),
+        json!({"name": "direct_phasor", "kind": "phasor", "max_depth": 2, "spp": SUBPIXEL_N * SUBPIXEL_N, "sampler": "grid", "passes": 1}),
+    ];
+    for (s, set) in sets.iter().enumerate() {
+        let (passes, per) = passes_for(spp[s]);
+        renders.push(json!({"name": set.key, "kind": "phasor", "max_depth": set.mi_max_depth, "spp": per, "passes": passes, "seed": seed + s as u64}));
+    }
+    let spec = json!({
+        "scene": scene_name,
+        "frame": frame,
+        "camera": {"width": cam.width, "height": cam.height, "fov_x_deg": fov, "principal_point_offset": ppo, "to_world": to_world},
+        "emitter": {"position": [p.x, p.y, p.z], "intensity": std::f64::consts::PI * i0},
+        "meshes": meshes,
+        "modulation_hz": r.profile.modulation_hz,
+        "renders": renders,
+        "perturb": {"albedo_factor": perturb.0, "camera_offset_m": perturb.1},
+    });
+    std::fs::write(dir.join("spec.json"), serde_json::to_string_pretty(&spec).unwrap()).map_err(|e| e.to_string())?;
+    Ok(spec)
+}
+
+fn python_path(opt: &Options) -> Result<PathBuf, String> {
+    if let Some(p) = &opt.python {
+        return Ok(p.clone());
+    }
+    let venv = target_dir().join("crosscheck-venv");
+    let py = venv.join("bin/python");
+    if !py.exists() {
+        let setup = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("crosscheck/setup.sh");
+        eprintln!("setting up {} ...", venv.display());
+        let st = Command::new("bash").arg(&setup).arg(&venv).status().map_err(|e| format!("{}: {e}", setup.display()))?;
+        if !st.success() {
+            return Err(format!("{} failed ({st})", setup.display()));
+        }
+    }
+    Ok(py)
+}
+
+pub fn run(opt: &Options) -> Result<(String, bool), String> {
+    let t_all = Instant::now();
+    let perturb = parse_perturb(&opt.perturb)?;
+    std::fs::create_dir_all(&opt.out).map_err(|e| format!("{}: {e}", opt.out.display()))?;
+    let scene = Scene::load(&opt.scene).map_err(|e| e.to_string())?;
+    let net = Network::build(&scene).map_err(|e| e.to_string())?;
+    let mesh = f32_mesh(tessellate(&net, opt.segments).map_err(|e| e.to_string())?);
+    let sets = settings(opt.tof_unlimited_bounces);
+    let spp = [opt.spp, opt.spp, opt.spp_unlimited.unwrap_or(opt.spp)];
+    let r = Renderer::with_geometry(&scene, CameraProfile::load("ideal", &[]).map_err(|e| e.to_string())?, SceneGeometry::from_mesh(&mesh)).map_err(|e| e.to_string())?;
+    let (w, h) = (r.camera.width, r.camera.height);
+    export(&opt.out, &scene.file.name, &mesh, &r, opt.frame, &sets, &spp, perturb, opt.seed)?;
+    let py = python_path(opt)?;
+    let t0 = Instant::now();
+    let mi = mitsuba_side(&py, &opt.out, w * h, r.profile.modulation_hz, &sets)?;
+    let t_mi = t0.elapsed().as_secs_f64();
+    let t0 = Instant::now();
+    let (mesh_side, label, _) = tofpipe_side(&scene, || Some(SceneGeometry::from_mesh(&mesh)), opt.frame, &sets, &spp, opt.seed)?;
+    let (an_side, label_an, cos_an) = tofpipe_side(&scene, || None, opt.frame, &sets[..0], &[], opt.seed)?;
+    let t_tof = t0.elapsed().as_secs_f64();
+    let fr = Frame { width: w, height: h, cx: r.camera.cx, cy: r.camera.cy, modulation_hz: r.profile.modulation_hz, label, label_analytic: label_an, cos_analytic: cos_an, sagitta_m: mesh.sagitta_m };
+    let mut report = compare(&fr, &mesh_side, &an_side, &mi, &sets);
+    // Maps.
+    let n = w * h;
+    let hit = |s: &Side, i: usize| s.depth[i] > 0.0;
+    let both: Vec<bool> = (0..n).map(|i| hit(&mesh_side, i) && hit(&mi, i)).collect();
+    let dd: Vec<f64> = (0..n).map(|i| if both[i] { mesh_side.depth[i] - mi.depth[i] } else { 0.0 }).collect();
+    write_diff_png(&opt.out.join("depth_diff.png"), w, h, &dd, &both, DEPTH_TOL_MM * 1e-3)?;
+    let da: Vec<f64> = (0..n).map(|i| if both[i] && an_side.depth[i] > 0.0 { an_side.depth[i] - mi.depth[i] } else { 0.0 }).collect();
+    let ba: Vec<bool> = (0..n).map(|i| both[i] && an_side.depth[i] > 0.0).collect();
+    write_diff_png(&opt.out.join("depth_analytic_diff.png"), w, h, &da, &ba, DEPTH_TOL_MM * 1e-3)?;
+    let lit: Vec<bool> = (0..n).map(|i| both[i] && mesh_side.direct[i] > 0.0).collect();
+    let ar: Vec<f64> = (0..n).map(|i| if lit[i] { mi.direct[i] / mesh_side.direct[i] - 1.0 } else { 0.0 }).collect();
+    write_diff_png(&opt.out.join("amplitude_rel_diff.png"), w, h, &ar, &lit, AMPLITUDE_TOL_REL)?;
+    for (s, set) in sets.iter().enumerate() {
+        let f = r.profile.modulation_hz;
+        let e_t = range_error(&mesh_side.multipath[s], &mesh_side.direct_range, f, None);
+        let e_m = range_error(&mi.multipath[s], &mi.direct_range, f, None);
+        let d: Vec<f64> = (0..n).map(|i| if lit[i] { e_t[i] - e_m[i] } else { 0.0 }).collect();
+        write_diff_png(&opt.out.join(format!("multipath_{}_diff.png", set.key)), w, h, &d, &lit, 5e-3)?;
+    }
+    if let Some(o) = report.as_object_mut() {
+        o.insert("scene".into(), json!(opt.scene.display().to_string()));
+        o.insert("frame".into(), json!(opt.frame));
+        o.insert("segments".into(), json!(opt.segments));
+        o.insert("triangles".into(), json!(mesh.triangles.len()));
+        o.insert("perturb".into(), json!({"albedo_factor": perturb.0, "camera_offset_m": perturb.1}));
+        o.insert("mitsuba_seconds".into(), json!(t_mi));
+        o.insert("tofpipe_seconds".into(), json!(t_tof));
+        o.insert("maps".into(), json!(["depth_diff.png (+-0.5 mm)", "depth_analytic_diff.png (+-0.5 mm)", "amplitude_rel_diff.png (+-0.5 %)", "multipath_<setting>_diff.png (+-5 mm)"]));
+    }
+    std::fs::write(opt.out.join("report.json"), serde_json::to_string_pretty(&report).unwrap()).map_err(|e| e.to_string())?;
+    let agree = report["agree"].as_bool().unwrap_or(false);
+    Ok((summary(&report, &opt.out, t_all.elapsed().as_secs_f64()), agree))
+}
+
+/// One screen of text from a report.
+pub fn summary(r: &Value, out: &Path, seconds: f64) -> String {
+    let g = |k: &str| r[k].as_f64().unwrap_or(f64::NAN);
+    let mut s = format!(
+        "crosscheck {} frame {} ({} triangles, sagitta {:.1} um) in {:.0} s: {}\n",
+        r["scene"].as_str().unwrap_or("?"),
+        r["frame"],
+        r["triangles"],
+        g("sagitta_mm") * 1e3,
+        seconds,
+        if r["agree"].as_bool() == Some(true) { "AGREE" } else { "MISMATCH" }
+    );
+    s += &format!("  depth, shared mesh:   max |diff| {:.4} mm (tol {DEPTH_TOL_MM}), {} pixels hit in one renderer only\n", g("depth_max_abs_mm"), r["depth_hit_mismatch_pixels"]);
+    s += &format!("  depth, analytic:      normal gap {:.4}..{:.4} mm (sagitta {:.4}), max |diff| along ray {:.3} mm, {} pixels see another surface\n", g("depth_analytic_normal_gap_min_mm"), g("depth_analytic_normal_gap_max_mm"), g("sagitta_mm"), g("depth_analytic_max_abs_mm"), r["depth_analytic_other_surface_pixels"]);
+    s += &format!("  amplitude (scale {}): max rel {:.2e} (tol {AMPLITUDE_TOL_REL}), fitted scale {:.6}; analytic p95 rel {:.2e}\n", g("amplitude_scale"), g("amplitude_max_rel"), g("amplitude_scale_fitted_median"), g("amplitude_analytic_p95_rel"));
+    s += "  multipath range error, image mean (mm)   tofpipe          mitsuba          |diff| mean  p95   regions\n";
+    if let Some(m) = r["multipath"].as_object() {
+        for (k, v) in m {
+            let f = |x: &str| v[x].as_f64().unwrap_or(f64::NAN);
+            s += &format!(
+                "    {:10} (tof {} / mi {:2}) {:7.2} +- {:.2}  {:7.2} +- {:.2}   {:6.2} {:6.2}  {}\n",
+                k,
+                v["tofpipe_bounces"],
+                v["mitsuba_max_depth"],
+                f("tofpipe_mean_range_error_mm"),
+                f("tofpipe_mean_range_error_se_mm"),
+                f("mitsuba_mean_range_error_mm"),
+                f("mitsuba_mean_range_error_se_mm"),
+                f("multipath_mean_abs_diff_mm"),
+                f("multipath_p95_abs_diff_mm"),
+                if v["all_regions_within"].as_bool() == Some(true) { "all within" } else if v["checked"].as_bool() == Some(true) { "OUTSIDE" } else { "differ (reported only)" }
+            );
+        }
+    }
+    if let Some(f) = r["failures"].as_array() {
+        for x in f.iter().take(6) {
+            s += &format!("  FAIL {}\n", x.as_str().unwrap_or(""));
+        }
+    }
+    s += &format!("  report: {}/report.json, maps: *_diff.png", out.display());
+    s
+}
