@@ -60,7 +60,7 @@ def scene_dict(spec, integrator, film, sampler):
             # The facets' own normals, as tofpipe's triangles use: no
             # smoothing across facets.
             "face_normals": True,
-            "bsdf": {"type": "diffuse", "reflectance": {"type": "uniform", "value": m["albedo"]}},
+            "bsdf": {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": {"type": "uniform", "value": m["albedo"]}}},
         }
     return d
 

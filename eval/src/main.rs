@@ -108,6 +108,10 @@ enum Command {
         python: Option<PathBuf>,
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Check the multipath agreement of the image mean only (the ring and
+        /// label regions are still reported).
+        #[arg(long)]
+        image_mean_only: bool,
     },
     /// Measure rendering speed (frames and rays per second, no file writing).
     Bench {
@@ -178,8 +182,8 @@ fn run(cli: Cli) -> Result<String, String> {
             Ok(format!("wrote {} triangles ({} segments, sagitta {:.1} um) to {}", mesh.triangles.len(), segments, mesh.sagitta_m * 1e6, out.display()))
         }
         Command::Navigate { data, out, config, debug } => navigate::run(&data, &out, config.as_deref(), debug),
-        Command::Crosscheck { scene, frame, spp, spp_unlimited, segments, unlimited_bounces, out, perturb, python, seed } => {
-            let (text, agree) = crosscheck::run(&crosscheck::Options { scene, frame, spp, spp_unlimited, segments, tof_unlimited_bounces: unlimited_bounces, out, perturb, python, seed })?;
+        Command::Crosscheck { scene, frame, spp, spp_unlimited, segments, unlimited_bounces, out, perturb, python, seed, image_mean_only } => {
+            let (text, agree) = crosscheck::run(&crosscheck::Options { scene, frame, spp, spp_unlimited, segments, tof_unlimited_bounces: unlimited_bounces, out, perturb, python, seed, check_regions: !image_mean_only })?;
             if agree { Ok(text) } else { Err(format!("{text}\ncrosscheck: MISMATCH")) }
         }
         Command::Bench { scene, camera, seconds, multipath, spp, draws } => match multipath {

@@ -31,10 +31,11 @@ pub enum Shape {
     Disk { c: DVec3, n: DVec3, r: f64 },
     /// Oriented box: centre, unit axes, half extents.
     Box { c: DVec3, axes: [DVec3; 3], half: [f64; 3] },
-    /// One-sided triangle `a, b, c`: only its front side, towards which
-    /// `(b - a) x (c - a)` points, is hit (as in [`crate::mesh`], whose
-    /// triangles face the free space). Rays reaching its back pass through.
-    Triangle { a: DVec3, b: DVec3, c: DVec3 },
+    /// Triangle `a, b, c` with its front side towards `(b - a) x (c - a)`
+    /// (in [`crate::mesh`] triangles face the free space). One-sided: rays
+    /// reaching its back pass through; `two_sided`: both sides are hit
+    /// and reflect alike (as a two-sided Lambertian BSDF in other renderers).
+    Triangle { a: DVec3, b: DVec3, c: DVec3, two_sided: bool },
 }
 
 /// What a primitive belongs to, for labels and truth.
@@ -109,7 +110,7 @@ impl Primitive {
                 );
                 (*c - e, *c + e)
             }
-            Shape::Triangle { a, b, c } => (a.min(*b).min(*c), a.max(*b).max(*c)),
+            Shape::Triangle { a, b, c, .. } => (a.min(*b).min(*c), a.max(*b).max(*c)),
         }
     }
 
@@ -269,15 +270,19 @@ impl Primitive {
                     out.push((t1, n1));
                 }
             }
-            Shape::Triangle { a, b, c } => {
-                // Moller-Trumbore in f64; back faces (d . n >= 0) are culled.
+            Shape::Triangle { a, b, c, two_sided } => {
+                // Moller-Trumbore in f64; back faces (d . n >= 0) are culled
+                // unless two-sided.
                 let (e1, e2) = (*b - *a, *c - *a);
                 let n = e1.cross(e2);
-                if d.dot(n) >= 0.0 {
+                if !two_sided && d.dot(n) >= 0.0 {
                     return;
                 }
                 let pv = d.cross(e2);
                 let det = e1.dot(pv);
+                if det == 0.0 {
+                    return;
+                }
                 let inv = 1.0 / det;
                 let tv = o - *a;
                 let u = tv.dot(pv) * inv;
@@ -377,10 +382,15 @@ impl SceneGeometry {
     /// triangle primitives with the mesh's albedos and owners, so labels
     /// and radiometry work as on the analytic geometry.
     pub fn from_mesh(mesh: &crate::mesh::Mesh) -> SceneGeometry {
+        Self::from_mesh_sided(mesh, false)
+    }
+
+    /// [`SceneGeometry::from_mesh`] with two-sided triangles.
+    pub fn from_mesh_sided(mesh: &crate::mesh::Mesh, two_sided: bool) -> SceneGeometry {
         let prims = (0..mesh.triangles.len())
             .map(|i| {
                 let [a, b, c] = mesh.triangle(i);
-                Primitive { shape: Shape::Triangle { a, b, c }, albedo: mesh.albedo[i], owner: mesh.owner[i], clip: Vec::new() }
+                Primitive { shape: Shape::Triangle { a, b, c, two_sided }, albedo: mesh.albedo[i], owner: mesh.owner[i], clip: Vec::new() }
             })
             .collect();
         Self::from_prims(prims)

@@ -149,7 +149,7 @@ pub fn tessellate(net: &Network, segments: usize) -> Result<Mesh> {
                     mesh.tri(*c, a, b, p.albedo, p.owner);
                 }
             }
-            Shape::Triangle { a, b, c } => mesh.tri(*a, *b, *c, p.albedo, p.owner),
+            Shape::Triangle { a, b, c, .. } => mesh.tri(*a, *b, *c, p.albedo, p.owner),
             Shape::Box { c, axes, half } => {
                 for k in 0..3 {
                     for s in [-1.0, 1.0] {

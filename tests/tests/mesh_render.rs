@@ -66,7 +66,7 @@ fn straight_mesh_agrees_with_analytic_within_the_sagitta() {
 /// A triangle is hit from its front only and reports the exact point.
 #[test]
 fn triangle_is_one_sided_and_exact() {
-    let tri = |a, b, c| Primitive { shape: Shape::Triangle { a, b, c }, albedo: 0.5, owner: Owner::Obstacle(0), clip: Vec::new() };
+    let tri = |a, b, c| Primitive { shape: Shape::Triangle { a, b, c, two_sided: false }, albedo: 0.5, owner: Owner::Obstacle(0), clip: Vec::new() };
     // Front side faces -z (towards the ray origin at z = -1).
     let g = SceneGeometry::from_prims(vec![tri(DVec3::new(-1.0, -1.0, 0.0), DVec3::new(0.0, 1.0, 0.0), DVec3::new(1.0, -1.0, 0.0))]);
     let d = DVec3::new(0.1, 0.2, 1.0).normalize();
