@@ -298,6 +298,10 @@ pub fn compare(fr: &Frame, mesh: &Side, analytic: &Side, mi: &Side, sets: &[Sett
     let mut mp = serde_json::Map::new();
     for (s, set) in sets.iter().enumerate() {
         let (Some(tp), Some(mp_mi)) = (mesh.multipath.get(s), mi.multipath.get(s)) else { continue };
+        if regs.is_empty() {
+            failures.push(format!("{}: no pixels to compare", set.key));
+            continue;
+        }
         let e_tof = range_error(tp, &mesh.direct_range, f, None);
         let e_mi = range_error(mp_mi, &mi.direct_range, f, None);
         let pp_tof: Vec<Vec<f64>> = (0..tp.re.len()).map(|k| range_error(tp, &mesh.direct_range, f, Some(k))).collect();
@@ -739,7 +743,7 @@ mod tests {
         // A camera 1 cm off: every depth 1 cm longer.
         let r = compare(&fr, &good, &good, &side(w, h, f, 0.01, 0.5, 0.0), sets, true);
         assert_eq!(r["agree"], false);
-        assert!((r["depth_max_abs_mm"].as_f64().unwrap() - 10.0).abs() < 1e-6);
+        assert!((r["depth_max_abs_mm_including_cracks"].as_f64().unwrap() - 10.0).abs() < 1e-6);
         // A multipath error 10 % larger (5 mm of 50): outside max(1 mm, 5 %).
         let r = compare(&fr, &good, &good, &side(w, h, f, 0.0, 0.5, 0.005), sets, true);
         assert_eq!(r["agree"], false, "{r:#}");
