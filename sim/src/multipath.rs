@@ -28,7 +28,7 @@
 
 use crate::geometry::SceneGeometry;
 use glam::DVec3;
-use rand::{Rng, SeedableRng};
+use rand::Rng;
 use std::f64::consts::TAU;
 
 /// Offset of secondary ray origins along the ray (m): far below any range a
@@ -48,14 +48,15 @@ pub struct MultipathParams {
     pub modulation_hz: f64,
 }
 
-/// A per-pixel random stream: PCG seeded by a mix of seed, frame and pixel.
-pub fn pixel_rng(seed: u64, frame: u64, pixel: u64) -> rand_pcg::Pcg32 {
-    // SplitMix64 finaliser of the three keys: distinct streams per pixel.
-    let mut z = seed ^ frame.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ pixel.wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^= z >> 31;
-    rand_pcg::Pcg32::seed_from_u64(z)
+/// Key that separates the multipath streams from the sensor noise streams
+/// drawn for the same (seed, frame, pixel).
+const MULTIPATH_STREAM: u64 = 0x6D75_6C74_6970_6174;
+
+/// The per-pixel random stream of the multipath estimate: the sensor's
+/// per-pixel PCG stream ([`crate::sensor::noise::pixel_rng`]) under its own
+/// key.
+pub fn pixel_rng(seed: u64, frame: u64, pixel: u64) -> rand_pcg::Pcg64Mcg {
+    crate::sensor::noise::pixel_rng(seed ^ MULTIPATH_STREAM, frame, pixel)
 }
 
 /// Cosine-weighted direction about unit normal `n` from two uniforms.
