@@ -300,3 +300,51 @@ fn navigate_output_has_the_issues_shape() {
         assert!(s.is_f64() || (s.is_null() && frames.len() < 2), "{ctx}: speed {s}");
     }
 }
+
+/// Seed 000 Figure 8: on the camera's own frames the cone fits the pipe far
+/// better than the cylinder, while on exact geometry its extra parameter
+/// buys nothing. Measured as the relative drop of the M-SAC cost from the
+/// cylinder to the cone on `straight.toml`, 4 noise draws of sr3000 against
+/// the ideal frame.
+#[test]
+fn cone_is_steeper_and_cheaper_on_sr3000_frames_than_on_ideal_frames() {
+    let tmp = tempfile::tempdir().unwrap();
+    let gain = |camera: &str, frames: usize, cfg: &NavConfig| -> Vec<(f64, f64)> {
+        let opts = tofpipe_sim::output::RenderOptions {
+            scene: scene_path("straight"),
+            out: tmp.path().join(camera),
+            camera: camera.into(),
+            sets: Vec::new(),
+            frames: Some(frames),
+            seed: Some(3),
+            previews: false,
+        };
+        tofpipe_sim::output::render_dataset(&opts, &|_, _| {}).expect("renders");
+        let ds = Dataset::open(&tmp.path().join(camera)).unwrap();
+        let run = navigate_dataset(&ds, cfg).unwrap();
+        run.detections
+            .iter()
+            .map(|d| {
+                let (cyl, cone) = (d.cylinder.as_ref().expect("cylinder"), d.cone.as_ref().expect("cone"));
+                (cyl.cost - cone.cost) / cyl.cost
+            })
+            .zip(run.detections.iter().map(|d| d.cone.as_ref().map_or(f64::NAN, |c| c.steepness)))
+            .collect()
+    };
+    let ideal = gain("ideal", 1, &both_models());
+    let mut counts = both_models();
+    counts.gating.amplitude_per_count = 1.0; // sr3000 frames are in counts
+    let sr = gain("sr3000", 4, &counts);
+    eprintln!("(relative cost drop cylinder -> cone, cone steepness): ideal {ideal:?}, sr3000 {sr:?}");
+    // Ideal: both models are exact; the costs are rounding (~1e-10 m^2) and
+    // the steepness is the simplex's tolerance at most (1e-4).
+    assert!(ideal.iter().all(|&(g, k)| g.abs() < 0.01 && k.abs() < 1e-3), "{ideal:?}");
+    // sr3000: the cone's steepness is non-zero on every draw, beyond ten
+    // times the simplex tolerance (1e-3) and of one sign (narrowing with
+    // range), and it lowers the cost on every draw where on
+    // ideal frames it lowers nothing. The drop is small (a few tenths of a
+    // percent, the range noise dominating the cost) because the simulated
+    // cone is weak with the profile's assumed PSF weights; seed 000 saw a
+    // clear gain on the real camera (README, "Navigation library").
+    assert!(sr.iter().all(|&(g, k)| g > 1e-3 && k < -1e-3), "{sr:?}");
+}
