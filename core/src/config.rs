@@ -208,7 +208,8 @@ pub struct FitConfig {
     /// convergence"). Not in the seed.
     pub max_iterations: usize,
     /// Simplex convergence: every vertex within this of the best, in
-    /// metres (and steepness units). 0.1 mm is far below any noise.
+    /// metres (and steepness units). 0.3 mm: 30 times finer than the 1 cm
+    /// the fit is held to, and 1.3 ms per frame cheaper than 0.1 mm.
     pub tolerance_m: f64,
     /// Initial simplex step for a cold start (first frame, or after a
     /// failure), in metres: the size of the camera's offset from the axis
@@ -247,7 +248,7 @@ impl Default for FitConfig {
             min_cone_apex_m: SEED_MIN_CONE_APEX_M,
             min_points: 100,
             max_iterations: 4000,
-            tolerance_m: 1e-4,
+            tolerance_m: 3e-4,
             cold_step_m: 0.05,
             warm_step_m: 0.005,
             min_inlier_fraction: 0.5,

@@ -93,9 +93,9 @@ fn check_straight(ds: &Dataset) {
         // The cone comes out a cylinder. Ideal frames carry no range noise
         // beyond f32 rounding (the fit's residual is ~1e-7 m RMS), so the
         // only "noise" in the steepness is the simplex's convergence
-        // tolerance, `fit.tolerance_m` = 1e-4 per parameter. Bound: ten
-        // times that, 1e-3, i.e. a radius change of at most 1.5 mm over the
-        // 1.5 m fitting range, a third of the 5 mm radius tolerance.
+        // tolerance, `fit.tolerance_m` = 3e-4 per parameter. Bound: ten
+        // times that, 3e-3, i.e. a radius change of at most 4.5 mm over the
+        // 1.5 m fitting range, within the 5 mm radius tolerance.
         let tol = NavConfig::default().fit.tolerance_m;
         assert!(cone.steepness.abs() <= 10.0 * tol, "steepness {}", cone.steepness);
         // And the extra parameter buys nothing: the cone's cost is not
@@ -337,11 +337,11 @@ fn cone_is_steeper_and_cheaper_on_sr3000_frames_than_on_ideal_frames() {
     let sr = gain("sr3000", 4, &counts);
     eprintln!("(relative cost drop cylinder -> cone, cone steepness): ideal {ideal:?}, sr3000 {sr:?}");
     // Ideal: both models are exact; the costs are rounding (~1e-10 m^2) and
-    // the steepness is the simplex's tolerance at most (1e-4).
+    // the steepness is the simplex's tolerance at most (3e-4).
     assert!(ideal.iter().all(|&(g, k)| g.abs() < 0.01 && k.abs() < 1e-3), "{ideal:?}");
-    // sr3000: the cone's steepness is non-zero on every draw, beyond ten
-    // times the simplex tolerance (1e-3) and of one sign (narrowing with
-    // range), and it lowers the cost on every draw where on
+    // sr3000: the cone's steepness is non-zero on every draw, beyond 1e-3
+    // (over three times the simplex tolerance, 3e-4) and of one sign
+    // (narrowing with range), and it lowers the cost on every draw where on
     // ideal frames it lowers nothing. The drop is small (a few tenths of a
     // percent, the range noise dominating the cost) because the simulated
     // cone is weak with the profile's assumed PSF weights; seed 000 saw a
