@@ -48,6 +48,25 @@ pub struct CameraInfo {
 }
 
 impl CameraInfo {
+    /// The description of a camera model at modulation frequency
+    /// `modulation_hz` (ambiguity range c / (2 f)); no sensor details.
+    pub fn from_model(profile: &str, cam: &CameraModel, modulation_hz: f64) -> Self {
+        CameraInfo {
+            profile: profile.to_string(),
+            width: cam.width,
+            height: cam.height,
+            fx: cam.fx,
+            fy: cam.fy,
+            cx: cam.cx,
+            cy: cam.cy,
+            distortion: cam.distortion,
+            modulation_hz,
+            ambiguity_range_m: 299_792_458.0 / (2.0 * modulation_hz),
+            electrons_per_count: None,
+            effective_profile: None,
+        }
+    }
+
     pub fn model(&self) -> CameraModel {
         CameraModel {
             width: self.width,
