@@ -9,6 +9,13 @@ use tofpipe_sim::output::{RenderOptions, render_dataset};
 
 mod bench;
 mod crosscheck;
+
+/// mimalloc keeps the pages of freed frame buffers for the next frame;
+/// glibc's malloc hands them back to the kernel (frames are a few 100 kB
+/// per channel), and the page faults of taking them again cost more than
+/// rendering an ideal frame.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 mod navigate;
 
 #[derive(Parser)]

@@ -329,6 +329,54 @@ impl Cands {
 pub struct SceneGeometry {
     pub prims: Vec<Primitive>,
     pub bvh: CwBvh,
+    /// World-space bounds of each primitive (BVH order), padded by
+    /// [`CULL_PAD_M`], for [`SceneGeometry::cull`].
+    bounds: Vec<(DVec3, DVec3)>,
+}
+
+/// Padding of the bounds that [`SceneGeometry::cull`] tests (m): far above
+/// the round-off of a bound, far below any primitive's size.
+pub const CULL_PAD_M: f64 = 1e-6;
+
+/// Scenes with at most this many primitives trace bundles of primary rays by
+/// [`SceneGeometry::cull`] + [`SceneGeometry::trace_among`]; larger ones
+/// (tessellated meshes) through the BVH, whose cost grows with log N.
+pub const CULL_MAX_PRIMS: usize = 64;
+
+/// A bundle of rays that share an origin, bounded by four planes through
+/// that origin: every ray `d` of the bundle has `n . d <= 0` for each of the
+/// four outward `normals`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RayPyramid {
+    pub normals: [DVec3; 4],
+}
+
+impl RayPyramid {
+    /// A pyramid that contains every ray of `rays` (unit vectors, all within
+    /// 80 degrees of their mean): the bounding rectangle of the rays in the
+    /// gnomonic projection about their mean direction, each side a plane
+    /// through the origin. Exact for the rays given, up to a relative 1e-12
+    /// widening against round-off.
+    pub fn enclosing(rays: &[DVec3]) -> RayPyramid {
+        assert!(!rays.is_empty(), "a ray pyramid needs at least one ray");
+        let a = rays.iter().copied().sum::<DVec3>().normalize();
+        let (u, v) = a.any_orthonormal_pair();
+        let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+        for d in rays {
+            let z = d.dot(a);
+            assert!(z > 0.17, "ray bundle wider than 80 degrees about its mean");
+            let (x, y) = (d.dot(u) / z, d.dot(v) / z);
+            (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
+        }
+        let pad = 1e-12 * (1.0 + x0.abs().max(x1.abs()).max(y0.abs()).max(y1.abs()));
+        // x <= x1  <=>  d.u - x1 (d.a) <= 0, and so on.
+        RayPyramid { normals: [u - a * (x1 + pad), -u + a * (x0 - pad), v - a * (y1 + pad), -v + a * (y0 - pad)] }
+    }
+
+    /// The pyramid turned by `rot` (camera frame to world frame).
+    pub fn rotated(&self, rot: glam::DQuat) -> RayPyramid {
+        RayPyramid { normals: self.normals.map(|n| rot * n) }
+    }
 }
 
 impl SceneGeometry {
@@ -427,8 +475,68 @@ impl SceneGeometry {
             p.clip = clips[i].iter().map(|&j| new_index[j]).collect();
         }
         let mut slots: Vec<Option<Primitive>> = prims.into_iter().map(Some).collect();
-        let prims = order.iter().map(|&old| slots[old].take().expect("BVH order is a permutation")).collect();
-        SceneGeometry { prims, bvh }
+        let prims: Vec<Primitive> = order.iter().map(|&old| slots[old].take().expect("BVH order is a permutation")).collect();
+        let bounds = prims.iter().map(|p| p.bounds()).map(|(lo, hi)| (lo - CULL_PAD_M, hi + CULL_PAD_M)).collect();
+        SceneGeometry { prims, bvh, bounds }
+    }
+
+    /// The closest visible hit of the ray on primitive `id` in
+    /// `(tmin, limit)`: its first root outside every clipping interior.
+    #[inline]
+    fn visible_hit(&self, id: usize, o: DVec3, d: DVec3, tmin: f64, limit: f64, cands: &mut Cands) -> Option<Hit> {
+        let p = &self.prims[id];
+        p.candidates(o, d, tmin, limit, cands);
+        for &(t, n) in cands.iter() {
+            let point = o + d * t;
+            if p.clip.iter().any(|&j| self.prims[j as usize].contains(point)) {
+                continue;
+            }
+            let normal = if n.dot(d) > 0.0 { -n } else { n };
+            return Some(Hit { t, point, normal, prim: id });
+        }
+        None
+    }
+
+    /// Whether bundles of primary rays should be traced by [`Self::cull`] and
+    /// [`Self::trace_among`] rather than through the BVH.
+    pub fn culls(&self) -> bool {
+        self.prims.len() <= CULL_MAX_PRIMS
+    }
+
+    /// The primitives that a ray of `pyramid` (world frame) from `o` can
+    /// hit, each with a lower bound of the hit distance (the distance from
+    /// `o` to its bounds), nearest first, into `out`. A primitive is left out
+    /// only when its bounds lie wholly outside one of the pyramid's planes,
+    /// so no ray of the bundle can reach it.
+    pub fn cull(&self, o: DVec3, pyramid: &RayPyramid, out: &mut Vec<(f64, u32)>) {
+        out.clear();
+        for (id, &(lo, hi)) in self.bounds.iter().enumerate() {
+            let (c, e) = ((lo + hi) * 0.5 - o, (hi - lo) * 0.5);
+            if pyramid.normals.iter().any(|n| n.dot(c) - n.abs().dot(e) > 0.0) {
+                continue;
+            }
+            let gap = (lo - o).max(o - hi).max(DVec3::ZERO);
+            out.push((gap.length(), id as u32));
+        }
+        out.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    }
+
+    /// Closest visible hit of the ray `o + t d` among `cands` (from
+    /// [`Self::cull`] for a pyramid that contains `d`): the same hit as
+    /// [`Self::trace`], found without the BVH.
+    pub fn trace_among(&self, cands: &[(f64, u32)], o: DVec3, d: DVec3, tmin: f64, tmax: f64) -> Option<Hit> {
+        let mut best: Option<Hit> = None;
+        let mut scratch = Cands::new();
+        for &(lower, id) in cands {
+            let limit = best.map_or(tmax, |b| b.t);
+            if lower > limit {
+                break;
+            }
+            if let Some(h) = self.visible_hit(id as usize, o, d, tmin, limit, &mut scratch) {
+                best = Some(h);
+            }
+        }
+        best
     }
 
     /// Closest visible hit of the ray `o + t d` (unit `d`) with `t` in
@@ -439,22 +547,16 @@ impl SceneGeometry {
         let mut best: Option<Hit> = None;
         let mut cands = Cands::new();
         self.bvh.ray_traverse(ray, &mut hit, |r, id| {
-            let p = &self.prims[id];
             let limit = best.map_or(tmax, |b| b.t);
-            p.candidates(o, d, tmin, limit, &mut cands);
-            for &(t, n) in cands.iter() {
-                let point = o + d * t;
-                if p.clip.iter().any(|&j| self.prims[j as usize].contains(point)) {
-                    continue;
+            match self.visible_hit(id, o, d, tmin, limit, &mut cands) {
+                Some(h) => {
+                    best = Some(h);
+                    // obvhs orders candidates in f32: shrink its tmax
+                    // strictly so that ties cannot stop the search early.
+                    (h.t as f32).min(r.tmax.next_down())
                 }
-                let tf = (t as f32).min(r.tmax.next_down());
-                if tf < r.tmax {
-                    let normal = if n.dot(d) > 0.0 { -n } else { n };
-                    best = Some(Hit { t, point, normal, prim: id });
-                    return tf;
-                }
+                None => f32::INFINITY,
             }
-            f32::INFINITY
         });
         best
     }
@@ -465,16 +567,9 @@ impl SceneGeometry {
     pub fn trace_brute_force(&self, o: DVec3, d: DVec3, tmin: f64, tmax: f64) -> Option<Hit> {
         let mut best: Option<Hit> = None;
         let mut cands = Cands::new();
-        for (id, p) in self.prims.iter().enumerate() {
-            p.candidates(o, d, tmin, best.map_or(tmax, |b| b.t), &mut cands);
-            for &(t, n) in cands.iter() {
-                let point = o + d * t;
-                if p.clip.iter().any(|&j| self.prims[j as usize].contains(point)) {
-                    continue;
-                }
-                let normal = if n.dot(d) > 0.0 { -n } else { n };
-                best = Some(Hit { t, point, normal, prim: id });
-                break;
+        for id in 0..self.prims.len() {
+            if let Some(h) = self.visible_hit(id, o, d, tmin, best.map_or(tmax, |b| b.t), &mut cands) {
+                best = Some(h);
             }
         }
         best

@@ -11,7 +11,8 @@
 //! There is no lens fall-off in the ideal profile.
 
 use crate::error::{Result, SimError};
-use crate::geometry::SceneGeometry;
+use crate::geometry::{Hit, RayPyramid, SceneGeometry};
+use crate::sensor::capture::ADAPTIVE_BEND;
 use crate::multipath::{MultipathParams, indirect_pixel, pixel_rng};
 use crate::network::Network;
 use crate::profile::CameraProfile;
@@ -28,6 +29,11 @@ use tofpipe_core::frame::{Frame, Label, channels};
 /// Rays start this far from the camera centre (m), far below any range a
 /// ToF camera can resolve, so the camera never sees its own mount.
 pub const NEAR_CLIP_M: f64 = 1e-6;
+
+/// Side of the square pixel tiles whose primary rays are culled together
+/// (pixels): small enough that a tile sees few primitives, large enough
+/// that culling costs little next to tracing.
+pub const TILE_PX: usize = 8;
 
 /// Per-pixel truth of the pixel-centre ray.
 #[derive(Debug, Clone)]
@@ -63,6 +69,10 @@ pub struct Renderer {
     /// Pixel-centre rays.
     centre_rays: Vec<DVec3>,
     n_sub: usize,
+    /// For each tile of `TILE_PX` x `TILE_PX` pixels (row-major), the
+    /// pyramid (camera frame) containing all its rays.
+    pyramids: Vec<RayPyramid>,
+    tiles_x: usize,
     /// Indirect bounces and samples per pixel, or `None` for direct light
     /// only (from `sensor.multipath`; may be changed before rendering).
     pub multipath: Option<(u32, u32)>,
@@ -103,10 +113,27 @@ impl Renderer {
             }
         }
         let centre_rays = camera.pixel_rays();
+        let (w, h) = (camera.width, camera.height);
+        let (tiles_x, tiles_y) = (w.div_ceil(TILE_PX), h.div_ceil(TILE_PX));
+        let mut pyramids = Vec::with_capacity(tiles_x * tiles_y);
+        let mut bundle = Vec::new();
+        for ty in 0..tiles_y {
+            for tx in 0..tiles_x {
+                bundle.clear();
+                for row in ty * TILE_PX..((ty + 1) * TILE_PX).min(h) {
+                    for col in tx * TILE_PX..((tx + 1) * TILE_PX).min(w) {
+                        let p = row * w + col;
+                        bundle.extend_from_slice(&rays[p * n * n..(p + 1) * n * n]);
+                        bundle.push(centre_rays[p]);
+                    }
+                }
+                pyramids.push(RayPyramid::enclosing(&bundle));
+            }
+        }
         let mp = &profile.sensor.multipath;
         let multipath = (mp.bounces() > 0).then_some((mp.bounces(), mp.samples));
         let sensor = Sensor::new(&profile.sensor, profile.modulation_hz, &camera);
-        Ok(Renderer { net, geom, profile, camera, poses, trajectory, rays, centre_rays, n_sub: n, multipath, sensor })
+        Ok(Renderer { net, geom, profile, camera, poses, trajectory, rays, centre_rays, n_sub: n, pyramids, tiles_x, multipath, sensor })
     }
 
     /// Number of frames of the trajectory.
@@ -151,6 +178,65 @@ impl Renderer {
         let o = pose.position;
         let ambiguity = self.profile.ambiguity_range_m();
         let mp = multipath.map(|(bounces, samples)| MultipathParams { bounces, samples: samples.div_ceil(n2 as u32).max(1), i0, modulation_hz: f });
+        // Primary rays: with few primitives, each tile's rays test only the
+        // primitives its pyramid can reach, nearest first; else the BVH.
+        let culled: Option<Vec<Vec<(f64, u32)>>> = self.geom.culls().then(|| {
+            self.pyramids
+                .par_iter()
+                .map(|py| {
+                    let mut c = Vec::new();
+                    self.geom.cull(o, &py.rotated(rot), &mut c);
+                    c
+                })
+                .collect()
+        });
+        let primary = |row: usize, col: usize, d: DVec3| match &culled {
+            Some(tiles) => self.geom.trace_among(&tiles[(row / TILE_PX) * self.tiles_x + col / TILE_PX], o, d, NEAR_CLIP_M, f64::INFINITY),
+            None => self.geom.trace(o, d, NEAR_CLIP_M, f64::INFINITY),
+        };
+        // With sub-pixel rays, every pixel's centre ray first: it gives the
+        // truth and, with `adaptive`, tells the edges from smooth surfaces.
+        let centres: Vec<Option<Hit>> = if n2 > 1 {
+            (0..w * h).into_par_iter().with_min_len(w).map(|p| primary(p / w, p % w, rot * self.centre_rays[p])).collect()
+        } else {
+            Vec::new()
+        };
+        let adaptive = n2 > 1 && self.profile.sensor.subpixel.adaptive;
+        let smooth = |row: usize, col: usize| -> bool {
+            let at = |r: usize, c: usize| centres[r * w + c];
+            let c = at(row, col);
+            let (l, r) = (at(row, col.saturating_sub(1)), at(row, (col + 1).min(w - 1)));
+            let (u, d) = (at(row.saturating_sub(1), col), at((row + 1).min(h - 1), col));
+            let Some(c) = c else { return [l, r, u, d].iter().all(|x| x.is_none()) };
+            let same = |x: &Option<Hit>| x.is_some_and(|x| x.prim == c.prim);
+            if ![l, r, u, d].iter().all(same) {
+                return false;
+            }
+            let t = |x: Option<Hit>| x.map_or(0.0, |x| x.t);
+            let limit = ADAPTIVE_BEND * c.t;
+            (t(l) - 2.0 * c.t + t(r)).abs() <= limit && (t(u) - 2.0 * c.t + t(d)).abs() <= limit
+        };
+        // The camera's own light returned along one ray from its first hit:
+        // the direct phasor and DC, and with multipath the indirect light of
+        // stream `key`.
+        let shade = |hit: &Hit, d: DVec3, key: usize, direct: &mut [f64; 3], indirect: &mut [f64; 3], with_direct: bool| {
+            let rho = self.geom.prims[hit.prim].albedo;
+            if with_direct {
+                let cos = hit.normal.dot(-d).max(0.0);
+                let a = rho * i0 * cos / (hit.t * hit.t);
+                let (c, s) = sensor::phasor_of_path(2.0 * hit.t, f);
+                direct[0] += a * c;
+                direct[1] += a * s;
+                direct[2] += a;
+            }
+            if let Some(mp) = &mp {
+                let mut rng = pixel_rng(seed, frame, key as u64);
+                let (ire, iim, idc) = indirect_pixel(&self.geom, o, hit.point, hit.normal, rho, hit.t, mp, &mut rng);
+                indirect[0] += ire;
+                indirect[1] += iim;
+                indirect[2] += idc;
+            }
+        };
         let mut light = LightImage::zeros(w, h);
         let mut truth = TruthImages { range: vec![0.0; w * h], depth: vec![0.0; w * h], label: vec![0.0; w * h], range_direct: vec![0.0; w * h], normal: [vec![0.0; w * h], vec![0.0; w * h], vec![0.0; w * h]] };
         let [nx, ny, nz] = &mut truth.normal;
@@ -170,48 +256,52 @@ impl Renderer {
             .for_each(|(row, (((((((((re, im), dc), tr), td), tl), trd), tnx), tny), tnz))| {
                 for col in 0..w {
                     let p = row * w + col;
-                    let (mut sre, mut sim, mut sdc) = (0.0, 0.0, 0.0);
-                    let (mut dre, mut dim) = (0.0, 0.0);
-                    let mut centre_hit = None;
-                    for k in 0..n2 {
-                        let d = rot * self.rays[p * n2 + k];
-                        let hit = self.geom.trace(o, d, NEAR_CLIP_M, f64::INFINITY);
-                        if let Some(hit) = hit {
-                            let cos = hit.normal.dot(-d).max(0.0);
-                            let a = self.geom.prims[hit.prim].albedo * i0 * cos / (hit.t * hit.t);
-                            let phi = sensor::phase_of_path(2.0 * hit.t, f);
-                            sre += a * phi.cos();
-                            sim -= a * phi.sin();
-                            sdc += a;
-                            dre += a * phi.cos();
-                            dim -= a * phi.sin();
-                            if let Some(mp) = &mp {
-                                let mut rng = pixel_rng(seed, frame, (p * n2 + k) as u64);
-                                let rho = self.geom.prims[hit.prim].albedo;
-                                let (ire, iim, idc) = indirect_pixel(&self.geom, o, hit.point, hit.normal, rho, hit.t, mp, &mut rng);
-                                sre += ire;
-                                sim += iim;
-                                sdc += idc;
+                    let (mut direct, mut indirect) = ([0.0f64; 3], [0.0f64; 3]);
+                    let centre_hit = if n2 == 1 {
+                        let d = rot * self.rays[p];
+                        let hit = primary(row, col, d);
+                        if let Some(hit) = &hit {
+                            shade(hit, d, p, &mut direct, &mut indirect, true);
+                        }
+                        hit
+                    } else if adaptive && smooth(row, col) {
+                        // One smooth surface: the centre ray's direct light,
+                        // and the indirect light of all n x n streams from its
+                        // hit.
+                        if let Some(hit) = &centres[p] {
+                            let d = rot * self.centre_rays[p];
+                            shade(hit, d, p * n2, &mut direct, &mut indirect, true);
+                            if mp.is_some() {
+                                for k in 1..n2 {
+                                    shade(hit, d, p * n2 + k, &mut direct, &mut indirect, false);
+                                }
+                            }
+                            direct = direct.map(|v| v * n2 as f64);
+                        }
+                        centres[p]
+                    } else {
+                        for k in 0..n2 {
+                            let d = rot * self.rays[p * n2 + k];
+                            if let Some(hit) = &primary(row, col, d) {
+                                shade(hit, d, p * n2 + k, &mut direct, &mut indirect, true);
                             }
                         }
-                        if n2 == 1 {
-                            centre_hit = hit;
-                        }
-                    }
+                        centres[p]
+                    };
                     let inv_n = 1.0 / n2 as f64;
-                    re[col] = sre * inv_n;
-                    im[col] = sim * inv_n;
-                    dc[col] = sdc * inv_n;
+                    re[col] = (direct[0] + indirect[0]) * inv_n;
+                    im[col] = (direct[1] + indirect[1]) * inv_n;
+                    dc[col] = (direct[2] + indirect[2]) * inv_n;
+                    let (dre, dim) = (direct[0], direct[1]);
                     trd[col] = match centre_hit {
                         // One ray: the direct phase is that of 2 t exactly.
-                        Some(hit) if n2 == 1 => hit.t.rem_euclid(ambiguity) as f32,
+                        Some(hit) if n2 == 1 => (if hit.t < ambiguity { hit.t } else { hit.t.rem_euclid(ambiguity) }) as f32,
                         _ if dre != 0.0 || dim != 0.0 => sensor::range_of_phase(sensor::phase_of(dre, dim), f) as f32,
                         _ => 0.0,
                     };
                     let dcam = self.centre_rays[p];
                     // With sub-pixel rays the truth is that of the pixel centre.
-                    let hit = if n2 == 1 { centre_hit } else { self.geom.trace(o, rot * dcam, NEAR_CLIP_M, f64::INFINITY) };
-                    match hit {
+                    match centre_hit {
                         Some(hit) => {
                             tr[col] = hit.t as f32;
                             td[col] = (hit.t * dcam.z) as f32;

@@ -81,3 +81,46 @@ fn bvh_agrees_with_brute_force_on_the_network() {
     }
     assert!(hits > 10_000, "{hits}");
 }
+
+/// Tracing a bundle of rays among the primitives its pyramid can reach
+/// (the renderer's path for primary rays) finds the same closest visible
+/// hit as testing every primitive: random bundles of 8 x 8 rays, up to
+/// 6 degrees across, from every 10th pose of the network and from the
+/// T-junction scene.
+#[test]
+fn culled_bundles_agree_with_brute_force() {
+    use tofpipe_sim::geometry::RayPyramid;
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(4);
+    let mut hits = 0;
+    for scene in ["network", "t_junction", "obstacle_box"] {
+        let r = renderer(scene, "ideal", &[]);
+        assert!(r.geom.culls(), "{scene}: {} primitives", r.geom.prims.len());
+        let mut cands = Vec::new();
+        for k in (0..r.len()).step_by(10) {
+            let pose = r.pose(k).unwrap();
+            for _ in 0..40 {
+                let a = glam::DVec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)).normalize();
+                let (u, v) = a.any_orthonormal_pair();
+                let half = rng.random_range(0.001..0.05);
+                let rays: Vec<glam::DVec3> = (0..64).map(|i| (a + u * (half * ((i % 8) as f64 / 3.5 - 1.0)) + v * (half * ((i / 8) as f64 / 3.5 - 1.0))).normalize()).collect();
+                let py = RayPyramid::enclosing(&rays);
+                assert!(rays.iter().all(|d| py.normals.iter().all(|n| n.dot(*d) <= 0.0)), "pyramid leaves out a ray");
+                r.geom.cull(pose.position, &py, &mut cands);
+                for d in &rays {
+                    let a = r.geom.trace_among(&cands, pose.position, *d, 1e-6, f64::INFINITY);
+                    let b = r.geom.trace_brute_force(pose.position, *d, 1e-6, f64::INFINITY);
+                    match (a, b) {
+                        (Some(a), Some(b)) => {
+                            // Exact: the same primitive tests in another order.
+                            assert_eq!((a.prim, a.t), (b.prim, b.t), "{scene} pose {k} dir {d}");
+                            hits += 1;
+                        }
+                        (None, None) => {}
+                        (a, b) => panic!("{scene} pose {k} dir {d}: culled {a:?} vs brute {b:?}"),
+                    }
+                }
+            }
+        }
+    }
+    assert!(hits > 50_000, "{hits}");
+}

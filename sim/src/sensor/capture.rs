@@ -9,20 +9,39 @@ use serde::{Deserialize, Serialize};
 /// n x n sub-pixel rays per pixel, summed as phasors (mixed pixels at jump
 /// edges come out of this).
 ///
+/// With `adaptive`, the renderer first traces every pixel's centre ray and
+/// supersamples only the pixels at an edge: those whose centre hit or one of
+/// their four neighbours' differs in surface (or in hit / miss), or whose
+/// range bends by more than [`ADAPTIVE_BEND`] of itself between the
+/// neighbours (a jump within one surface). A pixel elsewhere sees one smooth
+/// surface and takes its centre ray's light, the midpoint rule of the same
+/// pixel-area integral whose composite form the n x n grid is (their
+/// difference: `tests/tests/mixed_pixels.rs`). Features smaller than a pixel
+/// that no centre ray hits are missed.
+///
 /// | key | unit | default |
 /// |---|---|---|
 /// | `enabled` | | false |
 /// | `n` | rays per side | 1 |
+/// | `adaptive` | | false |
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Subpixel {
     pub enabled: bool,
     pub n: u32,
+    pub adaptive: bool,
 }
+
+/// Relative second difference of the centre ranges, `|t_l - 2 t + t_r| / t`
+/// (and the same up-down), above which `adaptive` supersamples a pixel
+/// whose neighbours hit the same surface. A wall seen at grazing incidence
+/// bends by under 1e-3 per pixel in the pipe scenes; a jump of a centimetre
+/// at 3 m is 3e-3.
+pub const ADAPTIVE_BEND: f64 = 2e-3;
 
 impl Default for Subpixel {
     fn default() -> Self {
-        Subpixel { enabled: false, n: 1 }
+        Subpixel { enabled: false, n: 1, adaptive: false }
     }
 }
 

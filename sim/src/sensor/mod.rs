@@ -51,6 +51,7 @@ pub mod psf;
 pub mod radiometry;
 mod readout;
 pub mod taps;
+pub mod trig;
 #[cfg(test)]
 mod tests;
 pub mod vignetting;
@@ -174,7 +175,7 @@ pub struct SensorOutput {
 /// convention `C = a * exp(-i phi)`.
 #[inline]
 pub fn phase_of(re: f64, im: f64) -> f64 {
-    wrap_phase((-im).atan2(re))
+    wrap_phase(trig::atan2(-im, re))
 }
 
 /// `p mod 2 pi` for `p` in `[-pi, pi]` (an `atan2` result): the same value
@@ -188,6 +189,14 @@ pub fn wrap_phase(p: f64) -> f64 {
 #[inline]
 pub fn range_of_phase(phi: f64, modulation_hz: f64) -> f64 {
     crate::profile::C * phi / (2.0 * TAU * modulation_hz)
+}
+
+/// The unit phasor `exp(-i 2 pi f l / c)` of a path of optical length `l`
+/// (m), as `(re, im)`.
+#[inline]
+pub fn phasor_of_path(l: f64, modulation_hz: f64) -> (f64, f64) {
+    let (s, c) = trig::sin_cos_turns(modulation_hz * l / crate::profile::C);
+    (c, -s)
 }
 
 /// Phase of a path of optical length `l` (m): `2 pi f l / c`.

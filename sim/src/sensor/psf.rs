@@ -522,19 +522,40 @@ impl PsfModel {
         fft.give(b2);
         let (sc, sd) = rayon::join(|| fft.rows_inverse(b1), || fft.rows_inverse(b3));
         let wp = self.fft.wp;
+        // Per row: the scattered light added back, and the row's share of
+        // the bookkeeping (summed in row order afterwards, so the totals do
+        // not depend on how the rows were shared among threads).
+        let (weight, loss) = (&self.weight[..], &self.loss[..]);
+        let mut rows: Vec<([f64; 3], [f64; 3])> = vec![([0.0; 3], [0.0; 3]); h];
+        light
+            .re
+            .par_chunks_mut(w)
+            .zip(light.im.par_chunks_mut(w))
+            .zip(light.dc.par_chunks_mut(w))
+            .zip(rows.par_iter_mut())
+            .enumerate()
+            .for_each(|(y, (((re, im), dc), (removed, lost)))| {
+                for xq in 0..w {
+                    let q = y * w + xq;
+                    let (wq, lq) = (weight[q], loss[q]);
+                    let x = [re[xq], im[xq], dc[xq]];
+                    for k in 0..3 {
+                        removed[k] += wq * x[k];
+                        lost[k] += lq * x[k];
+                    }
+                    let keep = 1.0 - wq;
+                    let j = y * wp + xq;
+                    re[xq] = keep * x[0] + sc[j].re as f64;
+                    im[xq] = keep * x[1] + sc[j].im as f64;
+                    dc[xq] = keep * x[2] + sd[j].re as f64;
+                }
+            });
         let mut st = PsfStats::default();
-        for q in 0..w * h {
-            let (wq, lq) = (self.weight[q], self.loss[q]);
-            let x = [light.re[q], light.im[q], light.dc[q]];
-            for ((r, l), xc) in st.removed.iter_mut().zip(st.lost.iter_mut()).zip(x) {
-                *r += wq * xc;
-                *l += lq * xc;
+        for (removed, lost) in &rows {
+            for k in 0..3 {
+                st.removed[k] += removed[k];
+                st.lost[k] += lost[k];
             }
-            let keep = 1.0 - wq;
-            let j = (q / w) * wp + q % w;
-            light.re[q] = keep * x[0] + sc[j].re as f64;
-            light.im[q] = keep * x[1] + sc[j].im as f64;
-            light.dc[q] = keep * x[2] + sd[j].re as f64;
         }
         self.fft.give(sc);
         self.fft.give(sd);

@@ -247,10 +247,9 @@ impl Sensor {
             }
             // fixed-pattern delay: C exp(-i delta)
             let (re, im) = if self.fpn.is_some() { (re0 * rc + im0 * rs, im0 * rc - re0 * rs) } else { (re0, im0) };
-            // hypot on the exact path keeps the ideal camera bit-for-bit
-            // the exact demodulation; sqrt elsewhere is faster and as exact
-            // for any light level a camera sees.
-            let amp = if exact { re.hypot(im) } else { (re * re + im * im).sqrt() };
+            // |C| by sqrt rather than hypot: as exact (to 1 ulp) for any light
+            // level a camera sees (no overflow below 1e150), and cheaper.
+            let amp = (re * re + im * im).sqrt();
             let a = rt * m * g * amp;
             let b = rt * g * dc0;
             if !exact || cfg.write_taps {

@@ -111,43 +111,13 @@ pub struct Demodulated {
     pub offset: f64,
 }
 
-/// `atan2(y, x)` to within 2e-10 rad, without a library call: octant
-/// reduction to `[0, 1]`, then `atan t = pi/6 + atan((t sqrt 3 - 1) / (t + sqrt 3))`
-/// above `tan(pi/12)`, so the odd Taylor series to `u^13` runs on
-/// `abs(u) <= 0.268` (truncation error below `u^15 / 15 = 1.8e-10`).
-/// Phase noise of a real pixel is 1e-4 rad and more; the f32 range
-/// channel resolves 6e-8 of the ambiguity range, 4e-7 rad.
-#[inline]
-pub fn atan2_fast(y: f64, x: f64) -> f64 {
-    use std::f64::consts::{FRAC_PI_2, FRAC_PI_6, PI};
-    const SQRT3: f64 = 1.732_050_807_568_877_2;
-    const TAN_PI_12: f64 = 0.267_949_192_431_122_7;
-    let (ax, ay) = (x.abs(), y.abs());
-    let (num, den, swap) = if ay > ax { (ax, ay, true) } else { (ay, ax, false) };
-    if den == 0.0 || !den.is_finite() {
-        return y.atan2(x);
-    }
-    let t = num / den;
-    let (u, off) = if t > TAN_PI_12 { ((t * SQRT3 - 1.0) / (t + SQRT3), FRAC_PI_6) } else { (t, 0.0) };
-    let u2 = u * u;
-    let series = u * (1.0 - u2 * (1.0 / 3.0 - u2 * (1.0 / 5.0 - u2 * (1.0 / 7.0 - u2 * (1.0 / 9.0 - u2 * (1.0 / 11.0 - u2 / 13.0))))));
-    let mut r = off + series;
-    if swap {
-        r = FRAC_PI_2 - r;
-    }
-    if x < 0.0 {
-        r = PI - r;
-    }
-    if y < 0.0 { -r } else { r }
-}
-
 /// Four-tap demodulation (module docs).
 #[inline]
 pub fn demodulate(t: [f64; 4]) -> Demodulated {
     let x = t[0] - t[2];
     let y = t[1] - t[3];
     Demodulated {
-        phase: super::wrap_phase(atan2_fast(y, x)),
+        phase: super::wrap_phase(super::trig::atan2(y, x)),
         amplitude: 0.5 * (x * x + y * y).sqrt(),
         offset: 0.25 * (t[0] + t[1] + t[2] + t[3]),
     }
@@ -168,24 +138,9 @@ mod tests {
             let b = a + r.random::<f64>() * 100.0;
             let d = demodulate(tap_means(b, a, (phi.cos(), phi.sin()), &[0.0; 3]));
             let dphi = (d.phase - phi + TAU / 2.0).rem_euclid(TAU) - TAU / 2.0;
-            // atan2_fast's bound, 2e-10 rad
+            // rounding of the taps and of atan2
             assert!(dphi.abs() < 3e-10, "{seed}: {dphi}");
             assert!((d.amplitude - a).abs() < 1e-10 && (d.offset - b).abs() < 1e-10);
-        }
-    }
-
-    #[test]
-    fn fast_atan2_matches_the_library_within_its_bound() {
-        // 2e-10 rad: the series' truncation bound plus rounding.
-        let mut r = rand_pcg::Pcg64Mcg::seed_from_u64(5);
-        for i in 0..200_000 {
-            let scale = 10f64.powi((i % 13) - 6);
-            let (y, x) = ((r.random::<f64>() - 0.5) * scale, (r.random::<f64>() - 0.5) * scale);
-            let (a, b) = (atan2_fast(y, x), y.atan2(x));
-            assert!((a - b).abs() < 2e-10, "({y}, {x}): {a} vs {b}");
-        }
-        for (y, x) in [(0.0, 1.0), (1.0, 0.0), (0.0, -1.0), (-1.0, 0.0), (1.0, 1.0), (-1.0, -1.0), (0.0, 0.0)] {
-            assert!((atan2_fast(y, x) - f64::atan2(y, x)).abs() < 2e-10, "({y}, {x})");
         }
     }
 
