@@ -137,10 +137,10 @@ impl Primitive {
         }
     }
 
-    /// Roots (ray parameters) of the ray with this primitive's surface in
-    /// `(tmin, tmax)`, ascending, with the outward surface normal.
-    fn candidates(&self, o: DVec3, d: DVec3, tmin: f64, tmax: f64, out: &mut Cands) {
-        out.n = 0;
+    /// Calls `visit` on the roots (ray parameters) of the ray with this
+    /// primitive's surface in `(tmin, tmax)`, ascending, with the outward
+    /// surface normal, until `visit` accepts one (returns true).
+    fn candidates(&self, o: DVec3, d: DVec3, tmin: f64, tmax: f64, mut visit: impl FnMut(f64, DVec3) -> bool) {
         match &self.shape {
             Shape::Cylinder { a, u, len, r } => {
                 let w = o - *a;
@@ -170,7 +170,9 @@ impl Primitive {
                         if (0.0..=*len).contains(&s) {
                             let p = o + d * t;
                             let radial = p - *a - *u * s;
-                            out.push((t, radial / *r));
+                            if visit(t, radial / *r) {
+                                return;
+                            }
                         }
                     }
                 }
@@ -205,23 +207,21 @@ impl Primitive {
                     4.0 * e * k - 8.0 * rr * (ox * dx + oy * dy),
                     k * k - 4.0 * rr * (ox * ox + oy * oy),
                 ];
-                for &tl in quartic::roots_in(&coeffs, 0.0, s1 - shift).as_slice() {
+                quartic::for_each_root_in(&coeffs, 0.0, s1 - shift, |tl| {
                     let t = tl + shift;
                     if t <= tmin || t >= tmax {
-                        continue;
+                        return false;
                     }
                     let q = ol + d * t;
-                    let (x, y, z) = (q.dot(*e1), q.dot(*e2), q.dot(*n));
+                    let (x, y) = (q.dot(*e1), q.dot(*e2));
                     let phi = y.atan2(x);
                     if phi < 0.0 || phi > *angle {
-                        continue;
+                        return false;
                     }
                     let rho = x.hypot(y);
                     let centre_pt = (*e1 * x + *e2 * y) * (major / rho);
-                    let normal = (q - centre_pt).normalize();
-                    let _ = z;
-                    out.push((t, normal));
-                }
+                    visit(t, (q - centre_pt).normalize())
+                });
             }
             Shape::Disk { c, n, r } => {
                 let den = d.dot(*n);
@@ -230,7 +230,7 @@ impl Primitive {
                 }
                 let t = (*c - o).dot(*n) / den;
                 if t > tmin && t < tmax && (o + d * t - *c).length_squared() <= r * r {
-                    out.push((t, *n));
+                    visit(t, *n);
                 }
             }
             Shape::Box { c, axes, half } => {
@@ -263,11 +263,11 @@ impl Primitive {
                         return;
                     }
                 }
-                if t0 > tmin && n0 != DVec3::ZERO {
-                    out.push((t0, n0));
+                if t0 > tmin && n0 != DVec3::ZERO && visit(t0, n0) {
+                    return;
                 }
                 if t1 < tmax && t1 > tmin && n1 != DVec3::ZERO {
-                    out.push((t1, n1));
+                    visit(t1, n1);
                 }
             }
             Shape::Triangle { a, b, c, two_sided } => {
@@ -296,32 +296,10 @@ impl Primitive {
                 }
                 let t = e2.dot(qv) * inv;
                 if t > tmin && t < tmax {
-                    out.push((t, n.normalize()));
+                    visit(t, n.normalize());
                 }
             }
         }
-    }
-}
-
-/// Up to four ray parameters with their outward normals (a quartic has at
-/// most four roots), without allocating.
-pub struct Cands {
-    n: usize,
-    items: [(f64, DVec3); 4],
-}
-
-impl Cands {
-    fn new() -> Self {
-        Cands { n: 0, items: [(0.0, DVec3::ZERO); 4] }
-    }
-    fn push(&mut self, c: (f64, DVec3)) {
-        if self.n < 4 {
-            self.items[self.n] = c;
-            self.n += 1;
-        }
-    }
-    fn iter(&self) -> impl Iterator<Item = &(f64, DVec3)> {
-        self.items[..self.n].iter()
     }
 }
 
@@ -483,18 +461,19 @@ impl SceneGeometry {
     /// The closest visible hit of the ray on primitive `id` in
     /// `(tmin, limit)`: its first root outside every clipping interior.
     #[inline]
-    fn visible_hit(&self, id: usize, o: DVec3, d: DVec3, tmin: f64, limit: f64, cands: &mut Cands) -> Option<Hit> {
+    fn visible_hit(&self, id: usize, o: DVec3, d: DVec3, tmin: f64, limit: f64) -> Option<Hit> {
         let p = &self.prims[id];
-        p.candidates(o, d, tmin, limit, cands);
-        for &(t, n) in cands.iter() {
+        let mut hit = None;
+        p.candidates(o, d, tmin, limit, |t, n| {
             let point = o + d * t;
             if p.clip.iter().any(|&j| self.prims[j as usize].contains(point)) {
-                continue;
+                return false;
             }
             let normal = if n.dot(d) > 0.0 { -n } else { n };
-            return Some(Hit { t, point, normal, prim: id });
-        }
-        None
+            hit = Some(Hit { t, point, normal, prim: id });
+            true
+        });
+        hit
     }
 
     /// Whether bundles of primary rays should be traced by [`Self::cull`] and
@@ -526,13 +505,12 @@ impl SceneGeometry {
     /// [`Self::trace`], found without the BVH.
     pub fn trace_among(&self, cands: &[(f64, u32)], o: DVec3, d: DVec3, tmin: f64, tmax: f64) -> Option<Hit> {
         let mut best: Option<Hit> = None;
-        let mut scratch = Cands::new();
         for &(lower, id) in cands {
             let limit = best.map_or(tmax, |b| b.t);
             if lower > limit {
                 break;
             }
-            if let Some(h) = self.visible_hit(id as usize, o, d, tmin, limit, &mut scratch) {
+            if let Some(h) = self.visible_hit(id as usize, o, d, tmin, limit) {
                 best = Some(h);
             }
         }
@@ -545,10 +523,9 @@ impl SceneGeometry {
         let ray = Ray::new(Vec3A::from(o.as_vec3()), Vec3A::from(d.as_vec3()), (tmin as f32 - 1e-4).max(0.0), tmax.min(f32::MAX as f64) as f32);
         let mut hit = obvhs::ray::RayHit::none();
         let mut best: Option<Hit> = None;
-        let mut cands = Cands::new();
         self.bvh.ray_traverse(ray, &mut hit, |r, id| {
             let limit = best.map_or(tmax, |b| b.t);
-            match self.visible_hit(id, o, d, tmin, limit, &mut cands) {
+            match self.visible_hit(id, o, d, tmin, limit) {
                 Some(h) => {
                     best = Some(h);
                     // obvhs orders candidates in f32: shrink its tmax
@@ -566,9 +543,8 @@ impl SceneGeometry {
     /// the BVH's speed is measured against.
     pub fn trace_brute_force(&self, o: DVec3, d: DVec3, tmin: f64, tmax: f64) -> Option<Hit> {
         let mut best: Option<Hit> = None;
-        let mut cands = Cands::new();
         for id in 0..self.prims.len() {
-            if let Some(h) = self.visible_hit(id, o, d, tmin, best.map_or(tmax, |b| b.t), &mut cands) {
+            if let Some(h) = self.visible_hit(id, o, d, tmin, best.map_or(tmax, |b| b.t)) {
                 best = Some(h);
             }
         }

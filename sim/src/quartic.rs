@@ -26,9 +26,6 @@ impl Roots {
             self.n += 1;
         }
     }
-    fn last(&self) -> Option<f64> {
-        (self.n > 0).then(|| self.r[self.n - 1])
-    }
     pub fn as_slice(&self) -> &[f64] {
         &self.r[..self.n]
     }
@@ -71,37 +68,73 @@ fn monotone_root(p: &[f64], dp: &[f64], mut a: f64, mut b: f64, mut fa: f64) -> 
 /// meets a bend's bounds.
 pub fn roots_in(p: &[f64], lo: f64, hi: f64) -> Roots {
     let mut out = Roots::default();
-    let Some(first) = p.iter().position(|&c| c != 0.0) else { return out };
+    for_each_root_in(p, lo, hi, |x| {
+        out.push(x);
+        false
+    });
+    out
+}
+
+/// Calls `f` on the real roots of `p` (highest degree first, degree at most
+/// 4) in `[lo, hi]` in ascending order, until `f` returns true; returns
+/// whether it did. A ray wants only its first acceptable hit, so the roots
+/// beyond it are never computed.
+pub fn for_each_root_in(p: &[f64], lo: f64, hi: f64, mut f: impl FnMut(f64) -> bool) -> bool {
+    roots_dyn(p, lo, hi, &mut f)
+}
+
+fn roots_dyn(p: &[f64], lo: f64, hi: f64, f: &mut dyn FnMut(f64) -> bool) -> bool {
+    let Some(first) = p.iter().position(|&c| c != 0.0) else { return false };
     let p = &p[first..];
     let deg = p.len() - 1;
-    if deg == 0 || deg > 4 {
-        return out;
-    }
-    if deg == 1 {
-        let x = -p[1] / p[0];
-        if x >= lo && x <= hi {
-            out.push(x);
+    match deg {
+        1 => {
+            let x = -p[1] / p[0];
+            return x >= lo && x <= hi && f(x);
         }
-        return out;
+        2 => {
+            // Closed form, in the numerically stable arrangement.
+            let (a, b, c) = (p[0], p[1], p[2]);
+            let disc = b * b - 4.0 * a * c;
+            if disc < 0.0 {
+                return false;
+            }
+            let q = -0.5 * (b + b.signum() * disc.sqrt());
+            let (mut x0, mut x1) = if q == 0.0 { (-0.5 * b / a, -0.5 * b / a) } else { (q / a, c / q) };
+            if x0 > x1 {
+                std::mem::swap(&mut x0, &mut x1);
+            }
+            if x0 >= lo && x0 <= hi && f(x0) {
+                return true;
+            }
+            return x1 > x0 && x1 >= lo && x1 <= hi && f(x1);
+        }
+        3 | 4 => {}
+        _ => return false,
     }
     let mut dp = [0.0; 4];
     for (i, &c) in p[..deg].iter().enumerate() {
         dp[i] = c * (deg - i) as f64;
     }
     let dp = &dp[..deg];
+    // The critical points cut [lo, hi] into pieces on which p is monotone.
     let mut cuts = [0.0; 6];
     cuts[0] = lo;
-    let crit = roots_in(dp, lo, hi);
     let mut nc = 1;
-    for &c in crit.as_slice() {
-        cuts[nc] = c;
-        nc += 1;
-    }
+    roots_dyn(dp, lo, hi, &mut |c| {
+        if c > cuts[nc - 1] && c < hi {
+            cuts[nc] = c;
+            nc += 1;
+        }
+        false
+    });
     cuts[nc] = hi;
     nc += 1;
-    for w in cuts[..nc].windows(2) {
-        let (a, b) = (w[0], w[1]);
-        let (fa, fb) = (eval(p, a), eval(p, b));
+    let mut last: Option<f64> = None;
+    let mut fa = eval(p, lo);
+    for k in 0..nc - 1 {
+        let (a, b) = (cuts[k], cuts[k + 1]);
+        let fb = eval(p, b);
         let r = if fa == 0.0 {
             Some(a)
         } else if (fa < 0.0) != (fb < 0.0) {
@@ -109,19 +142,23 @@ pub fn roots_in(p: &[f64], lo: f64, hi: f64) -> Roots {
         } else {
             None
         };
+        fa = fb;
         if let Some(r) = r
-            && out.last().is_none_or(|l| r - l > 1e-12)
+            && last.is_none_or(|l| r - l > 1e-12)
         {
-            out.push(r);
+            last = Some(r);
+            if f(r) {
+                return true;
+            }
         }
     }
-    if let Some(l) = out.last()
-        && eval(p, hi) == 0.0
+    if let Some(l) = last
+        && fa == 0.0
         && hi - l > 1e-12
     {
-        out.push(hi);
+        return f(hi);
     }
-    out
+    false
 }
 
 #[cfg(test)]
@@ -156,6 +193,32 @@ mod tests {
                 assert!((a - b).abs() < 1e-9, "seed {seed}: {a} vs {b}");
             }
         }
+    }
+
+    #[test]
+    fn visits_roots_in_order_and_stops_when_told() {
+        // (x - 1)(x - 2)(x + 0.5)(x - 3) = x^4 - 5.5 x^3 + 8 x^2 - 0.5 x - 3
+        let p = [1.0, -5.5, 8.0, -0.5, -3.0];
+        let mut seen = Vec::new();
+        assert!(!for_each_root_in(&p, -1.0, 4.0, |x| {
+            seen.push(x);
+            false
+        }));
+        let want = [-0.5, 1.0, 2.0, 3.0];
+        assert_eq!(seen.len(), 4, "{seen:?}");
+        assert!(seen.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-12), "{seen:?}");
+        // Stop at the first root above 1.5: the ones after it are not visited.
+        let mut visited = 0;
+        assert!(for_each_root_in(&p, -1.0, 4.0, |x| {
+            visited += 1;
+            x > 1.5
+        }));
+        assert_eq!(visited, 3);
+        // The interval cuts: only the roots inside [0, 2.5].
+        assert_eq!(roots_in(&p, 0.0, 2.5).len(), 2);
+        // Quadratics by the closed form: x^2 - 3x + 2, and a double root.
+        assert_eq!(roots_in(&[1.0, -3.0, 2.0], -10.0, 10.0).as_slice(), &[1.0, 2.0]);
+        assert_eq!(roots_in(&[1.0, -2.0, 1.0], -10.0, 10.0).as_slice(), &[1.0]);
     }
 
     #[test]

@@ -216,26 +216,8 @@ impl Renderer {
             let limit = ADAPTIVE_BEND * c.t;
             (t(l) - 2.0 * c.t + t(r)).abs() <= limit && (t(u) - 2.0 * c.t + t(d)).abs() <= limit
         };
-        // The camera's own light returned along one ray from its first hit:
-        // the direct phasor and DC, and with multipath the indirect light of
-        // stream `key`.
         let shade = |hit: &Hit, d: DVec3, key: usize, direct: &mut [f64; 3], indirect: &mut [f64; 3], with_direct: bool| {
-            let rho = self.geom.prims[hit.prim].albedo;
-            if with_direct {
-                let cos = hit.normal.dot(-d).max(0.0);
-                let a = rho * i0 * cos / (hit.t * hit.t);
-                let (c, s) = sensor::phasor_of_path(2.0 * hit.t, f);
-                direct[0] += a * c;
-                direct[1] += a * s;
-                direct[2] += a;
-            }
-            if let Some(mp) = &mp {
-                let mut rng = pixel_rng(seed, frame, key as u64);
-                let (ire, iim, idc) = indirect_pixel(&self.geom, o, hit.point, hit.normal, rho, hit.t, mp, &mut rng);
-                indirect[0] += ire;
-                indirect[1] += iim;
-                indirect[2] += idc;
-            }
+            self.shade(o, hit, d, mp.as_ref(), (seed, frame, key as u64), direct, indirect, with_direct)
         };
         let mut light = LightImage::zeros(w, h);
         let mut truth = TruthImages { range: vec![0.0; w * h], depth: vec![0.0; w * h], label: vec![0.0; w * h], range_direct: vec![0.0; w * h], normal: [vec![0.0; w * h], vec![0.0; w * h], vec![0.0; w * h]] };
@@ -320,6 +302,31 @@ impl Renderer {
         (light, truth)
     }
 
+    /// The camera's own light returned along ray `d` from `o` from its first hit
+    /// (added to `direct` as phasor and DC, when `with_direct`) and, with
+    /// multipath, the indirect light of the random stream `key` (added to
+    /// `indirect`).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn shade(&self, o: DVec3, hit: &Hit, d: DVec3, mp: Option<&MultipathParams>, key: (u64, u64, u64), direct: &mut [f64; 3], indirect: &mut [f64; 3], with_direct: bool) {
+        let rho = self.geom.prims[hit.prim].albedo;
+        if with_direct {
+            let cos = hit.normal.dot(-d).max(0.0);
+            let a = rho * self.profile.emitter.intensity * cos / (hit.t * hit.t);
+            let (c, s) = sensor::phasor_of_path(2.0 * hit.t, self.profile.modulation_hz);
+            direct[0] += a * c;
+            direct[1] += a * s;
+            direct[2] += a;
+        }
+        if let Some(mp) = mp {
+            let mut rng = pixel_rng(key.0, key.1, key.2);
+            let (ire, iim, idc) = indirect_pixel(&self.geom, o, hit.point, hit.normal, rho, hit.t, mp, &mut rng);
+            indirect[0] += ire;
+            indirect[1] += iim;
+            indirect[2] += idc;
+        }
+    }
+
     /// Renders frame `index` into channels plus truth.
     pub fn render(&self, index: usize, seed: u64) -> Result<Rendered> {
         let pose = self.pose(index)?;
@@ -378,3 +385,4 @@ impl Renderer {
         Ok(Rendered { frame, truth, pose })
     }
 }
+
