@@ -170,7 +170,7 @@ impl Primitive {
                         if (0.0..=*len).contains(&s) {
                             let p = o + d * t;
                             let radial = p - *a - *u * s;
-                            if visit(t, radial / *r) {
+                            if visit(t, radial * (1.0 / *r)) {
                                 return;
                             }
                         }
@@ -352,8 +352,8 @@ impl RayPyramid {
     }
 
     /// The pyramid turned by `rot` (camera frame to world frame).
-    pub fn rotated(&self, rot: glam::DQuat) -> RayPyramid {
-        RayPyramid { normals: self.normals.map(|n| rot * n) }
+    pub fn rotated(&self, rot: &glam::DMat3) -> RayPyramid {
+        RayPyramid { normals: self.normals.map(|n| *rot * n) }
     }
 }
 

@@ -173,8 +173,11 @@ impl Renderer {
         let i0 = self.profile.emitter.intensity;
         let f = self.profile.modulation_hz;
         let same_pipe = self.net.same_pipe(pose.place.run);
-        let rot = pose.rotation;
-        let inv = rot.inverse();
+        // Rotations as matrices: 15 flops a vector instead of a quaternion's 30.
+        let rotm = glam::DMat3::from_quat(pose.rotation);
+        let invm = rotm.transpose();
+        // Label codes of the primitives as seen from this pose's pipe run.
+        let labels: Vec<f32> = (0..self.geom.prims.len()).map(|i| self.geom.label(i, &same_pipe).code()).collect();
         let o = pose.position;
         let ambiguity = self.profile.ambiguity_range_m();
         let mp = multipath.map(|(bounces, samples)| MultipathParams { bounces, samples: samples.div_ceil(n2 as u32).max(1), i0, modulation_hz: f });
@@ -185,7 +188,7 @@ impl Renderer {
                 .par_iter()
                 .map(|py| {
                     let mut c = Vec::new();
-                    self.geom.cull(o, &py.rotated(rot), &mut c);
+                    self.geom.cull(o, &py.rotated(&rotm), &mut c);
                     c
                 })
                 .collect()
@@ -197,7 +200,7 @@ impl Renderer {
         // With sub-pixel rays, every pixel's centre ray first: it gives the
         // truth and, with `adaptive`, tells the edges from smooth surfaces.
         let centres: Vec<Option<Hit>> = if n2 > 1 {
-            (0..w * h).into_par_iter().with_min_len(w).map(|p| primary(p / w, p % w, rot * self.centre_rays[p])).collect()
+            (0..w * h).into_par_iter().with_min_len(w).map(|p| primary(p / w, p % w, rotm * self.centre_rays[p])).collect()
         } else {
             Vec::new()
         };
@@ -240,7 +243,7 @@ impl Renderer {
                     let p = row * w + col;
                     let (mut direct, mut indirect) = ([0.0f64; 3], [0.0f64; 3]);
                     let centre_hit = if n2 == 1 {
-                        let d = rot * self.rays[p];
+                        let d = rotm * self.rays[p];
                         let hit = primary(row, col, d);
                         if let Some(hit) = &hit {
                             shade(hit, d, p, &mut direct, &mut indirect, true);
@@ -251,7 +254,7 @@ impl Renderer {
                         // and the indirect light of all n x n streams from its
                         // hit.
                         if let Some(hit) = &centres[p] {
-                            let d = rot * self.centre_rays[p];
+                            let d = rotm * self.centre_rays[p];
                             shade(hit, d, p * n2, &mut direct, &mut indirect, true);
                             if mp.is_some() {
                                 for k in 1..n2 {
@@ -263,7 +266,7 @@ impl Renderer {
                         centres[p]
                     } else {
                         for k in 0..n2 {
-                            let d = rot * self.rays[p * n2 + k];
+                            let d = rotm * self.rays[p * n2 + k];
                             if let Some(hit) = &primary(row, col, d) {
                                 shade(hit, d, p * n2 + k, &mut direct, &mut indirect, true);
                             }
@@ -287,8 +290,8 @@ impl Renderer {
                         Some(hit) => {
                             tr[col] = hit.t as f32;
                             td[col] = (hit.t * dcam.z) as f32;
-                            tl[col] = self.geom.label(hit.prim, &same_pipe).code();
-                            let nc = inv * hit.normal;
+                            tl[col] = labels[hit.prim];
+                            let nc = invm * hit.normal;
                             tnx[col] = nc.x as f32;
                             tny[col] = nc.y as f32;
                             tnz[col] = nc.z as f32;

@@ -58,7 +58,7 @@ pub fn atan2(y: f64, x: f64) -> f64 {
 /// cosine to `x^16` on `|x| <= pi/4` (truncation below 5e-17).
 #[inline]
 pub fn sin_cos_turns(k: f64) -> (f64, f64) {
-    let q = (k * 4.0).round();
+    let q = round_near(k * 4.0);
     let x = (k - q * 0.25) * TAU;
     let z = x * x;
     let s = x + x * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0 + z * (1.0 / 362_880.0 + z * (-1.0 / 39_916_800.0 + z * (1.0 / 6_227_020_800.0 + z * (-1.0 / 1_307_674_368_000.0)))))));
@@ -70,6 +70,15 @@ pub fn sin_cos_turns(k: f64) -> (f64, f64) {
         2 => (-s, -c),
         _ => (-c, s),
     }
+}
+
+/// `x` rounded to an integer (ties to even) for `|x| < 2^51`, by the
+/// 1.5 * 2^52 shift: one add and one subtract, where `f64::round` is a libm
+/// call on baseline x86-64.
+#[inline]
+fn round_near(x: f64) -> f64 {
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    (x + SHIFT) - SHIFT
 }
 
 #[cfg(test)]
@@ -111,7 +120,8 @@ mod tests {
             let (s, c) = sin_cos_turns(k);
             // reference: the library on the same reduced argument, turned
             // by the quarter turns taken off
-            let q = (k * 4.0).round();
+            let q = round_near(k * 4.0);
+            assert!((k * 4.0 - q).abs() <= 0.5);
             let (s0, c0) = ((k - q * 0.25) * TAU).sin_cos();
             let (s0, c0) = [(s0, c0), (c0, -s0), (-s0, -c0), (-c0, s0)][(q as i64 & 3) as usize];
             worst = worst.max((s - s0).abs()).max((c - c0).abs());
