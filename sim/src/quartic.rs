@@ -38,9 +38,12 @@ impl Roots {
 }
 
 /// The one root of monotone `p` on `[a, b]` given `p(a)` and `p(b)` of
-/// opposite signs.
-fn monotone_root(p: &[f64], dp: &[f64], mut a: f64, mut b: f64, mut fa: f64) -> f64 {
-    let mut x = 0.5 * (a + b);
+/// opposite signs: Newton's method from the chord's zero, kept inside the
+/// shrinking bracket by bisection.
+fn monotone_root(p: &[f64], dp: &[f64], mut a: f64, mut b: f64, mut fa: f64, fb: f64) -> f64 {
+    // Start from the chord's zero (regula falsi), inside the bracket.
+    let chord = a - fa * (b - a) / (fb - fa);
+    let mut x = if chord > a && chord < b { chord } else { 0.5 * (a + b) };
     for _ in 0..100 {
         let fx = eval(p, x);
         if fx == 0.0 {
@@ -138,7 +141,7 @@ fn roots_dyn(p: &[f64], lo: f64, hi: f64, f: &mut dyn FnMut(f64) -> bool) -> boo
         let r = if fa == 0.0 {
             Some(a)
         } else if (fa < 0.0) != (fb < 0.0) {
-            Some(monotone_root(p, dp, a, b, fa))
+            Some(monotone_root(p, dp, a, b, fa, fb))
         } else {
             None
         };
