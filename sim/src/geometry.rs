@@ -10,6 +10,7 @@
 
 use crate::network::{Network, NodeKind};
 use crate::quartic;
+use crate::sensor::trig;
 use crate::scene::ObstacleKind;
 use glam::{DVec3, Vec3A};
 use obvhs::{BvhBuildParams, aabb::Aabb, cwbvh::CwBvh, ray::Ray};
@@ -126,11 +127,11 @@ impl Primitive {
                 let q = p - *c;
                 let z = q.dot(*n);
                 let (x, y) = (q.dot(*e1), q.dot(*e2));
-                let phi = y.atan2(x);
+                let phi = trig::atan2(y, x);
                 if phi < 1e-12 || phi > angle - 1e-12 {
                     return false;
                 }
-                let rho = x.hypot(y) - major;
+                let rho = (x * x + y * y).sqrt() - major;
                 rho * rho + z * z < (minor - INTERIOR_EPS).powi(2)
             }
             _ => false,
@@ -214,11 +215,11 @@ impl Primitive {
                     }
                     let q = ol + d * t;
                     let (x, y) = (q.dot(*e1), q.dot(*e2));
-                    let phi = y.atan2(x);
+                    let phi = trig::atan2(y, x);
                     if phi < 0.0 || phi > *angle {
                         return false;
                     }
-                    let rho = x.hypot(y);
+                    let rho = (x * x + y * y).sqrt();
                     let centre_pt = (*e1 * x + *e2 * y) * (major / rho);
                     visit(t, (q - centre_pt).normalize())
                 });
