@@ -18,7 +18,10 @@ pub fn run(scenes: &[PathBuf], camera: &str, sets: &[String], seconds: f64) -> R
         let r = Renderer::new(&scene, profile).map_err(|e| e.to_string())?;
         let build = t0.elapsed().as_secs_f64();
         let n = r.len();
-        let rays_per_frame = (r.camera.len() as u32 * r.profile.sensor.subpixel_n().pow(2)) as f64;
+        // One ray per pixel without sub-pixel rays; with them (adaptive or
+        // not) the count varies, so the figure is pixels per second.
+        let pixels = r.camera.len() as f64;
+        let per_second = if r.profile.sensor.subpixel_n() == 1 { "M primary rays/s" } else { "M pixels/s" };
         // Warm up, then render frames round-robin over the trajectory.
         let _ = r.render(0, 0).map_err(|e| e.to_string())?;
         let t0 = Instant::now();
@@ -39,10 +42,10 @@ pub fn run(scenes: &[PathBuf], camera: &str, sets: &[String], seconds: f64) -> R
         }
         let trace_ms = t1.elapsed().as_secs_f64() * 1e3 / traced as f64;
         out += &format!(
-            "{}: {:.0} frames/s, {:.1} M primary rays/s ({} frames over the trajectory of {n}; tracing {:.2} ms of {:.2} ms per frame; setup incl. BVH {:.1} ms)\n",
+            "{}: {:.0} frames/s, {:.1} {per_second} ({} frames over the trajectory of {n}; tracing {:.2} ms of {:.2} ms per frame; setup incl. BVH {:.1} ms)\n",
             path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default(),
             fps,
-            fps * rays_per_frame / 1e6,
+            fps * pixels / 1e6,
             frames,
             trace_ms,
             1e3 / fps,
