@@ -329,7 +329,7 @@ impl Navigator {
             let fit_ok = ok && !self.flags[i] && a > fit_amp && r < fit_range;
             self.fit_mask[i] = false;
             if fit_ok {
-                if gated % sub == 0 {
+                if gated.is_multiple_of(sub) {
                     self.pts.push(self.rays[i] * r as f64);
                     self.fit_mask[i] = true;
                 }
@@ -358,7 +358,7 @@ impl Navigator {
         } else {
             self.fit_kind(ModelKind::Cylinder)
         };
-        let cyl_fitted = !(cone_usable && !self.cfg.fit.always_fit_both);
+        let cyl_fitted = !cone_usable || self.cfg.fit.always_fit_both;
         if !cyl_fitted {
             self.warm_cylinder = None;
         }
@@ -439,11 +439,11 @@ impl Navigator {
         if result.is_err() && !matches!(result, Err(FitFailure::TooFewPoints { .. })) {
             let cold = self.cold_start();
             result = self.staged_fit(kind, &cold, self.cfg.fit.cold_step_m, &self.settings.clone());
-            if refine > 0.0 {
-                if let Ok(first) = &result {
-                    let fine = FitSettings { max_restarts: 0, ..fine };
-                    result = self.staged_fit(kind, &first.model, self.cfg.fit.warm_step_m, &fine);
-                }
+            if refine > 0.0
+                && let Ok(first) = &result
+            {
+                let fine = FitSettings { max_restarts: 0, ..fine };
+                result = self.staged_fit(kind, &first.model, self.cfg.fit.warm_step_m, &fine);
             }
         }
         let slot = match kind {

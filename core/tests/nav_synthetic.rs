@@ -271,7 +271,7 @@ fn navigate_dataset_writes_detections_tracks_and_deviation_images() {
         assert!(t0["frames"][0][key].is_number(), "{key}");
     }
     let dev = tofpipe_core::frame::Frame::read_exr(&out.join("deviation/000000.exr")).unwrap();
-    assert!(dev.get("deviation").is_some() && dev.get("landmark").unwrap().iter().any(|&v| v == 1.0));
+    assert!(dev.get("deviation").is_some() && dev.get("landmark").unwrap().contains(&1.0));
     // The same run without kept images cannot write debug output.
     let bare = tofpipe_core::navigate_dataset(&ds, &NavConfig::default()).unwrap();
     assert!(tofpipe_core::write_run(&dir.path().join("run2"), &bare, true).is_err());

@@ -22,7 +22,7 @@ fn hits_lie_on_the_surface_of_random_straight_pipes() {
         // roughly forwards.
         let s = rng.random_range(0.05..0.6) * len;
         let side = dir.any_orthonormal_vector();
-        let side = glam::DQuat::from_axis_angle(dir, rng.random_range(0.0..6.28)) * side;
+        let side = glam::DQuat::from_axis_angle(dir, rng.random_range(0.0..std::f64::consts::TAU)) * side;
         let pos = start + dir * s + side * (rng.random_range(0.0..0.8) * r);
         let look = pos + dir + glam::DVec3::new(rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3));
         let text = format!(
