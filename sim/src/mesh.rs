@@ -5,8 +5,13 @@
 //! exact surface, so the polygon is inscribed and its flat facets lie inside
 //! the true wall by at most the sagitta `r (1 - cos(pi / segments))` (15 um
 //! for r = 0.20 m and 256 segments). Cylinders get rings every four
-//! circumferential steps; torus sections a ring every `2 pi / segments` of
-//! bend angle. Triangles whose centroid lies inside another pipe's interior
+//! circumferential steps; torus sections a ring every `2 pi / segments` (or
+//! less) of bend angle, whose chords add a sagitta along the bend: in front
+//! of the wall (on the free-space side, like the circumferential chords) by
+//! up to `(R + r) (1 - cos(dphi / 2))` at the outer side of the bend, and
+//! behind it by up to `(R - r) (1 - cos(dphi / 2))` at the inner side, where
+//! the torus is saddle-shaped (60 and 30 um for R = 0.6 m, r = 0.2 m, 256
+//! segments). Triangles whose centroid lies inside another pipe's interior
 //! are dropped, which cuts junction openings to within one facet. Every
 //! triangle faces into the free space (pipe walls and end caps inwards,
 //! obstacles outwards), as one-sided renderers need.
@@ -25,8 +30,12 @@ pub struct Mesh {
     pub triangles: Vec<[u32; 3]>,
     pub albedo: Vec<f64>,
     pub owner: Vec<Owner>,
-    /// Largest distance between a facet and the true surface (m).
+    /// Largest distance by which a facet lies in front of the true surface,
+    /// on its free-space side (m).
     pub sagitta_m: f64,
+    /// Largest distance by which a facet lies behind the true surface (m):
+    /// only at the inner side of bends, 0 without bends.
+    pub bulge_m: f64,
 }
 
 impl Mesh {
@@ -91,6 +100,7 @@ pub fn tessellate(net: &Network, segments: usize) -> Result<Mesh> {
     let mut mesh = Mesh::default();
     let dpsi = std::f64::consts::TAU / segments as f64;
     let mut max_r: f64 = 0.0;
+    let (mut bend_in, mut bend_out): (f64, f64) = (0.0, 0.0);
     for (pi, p) in geom.prims.iter().enumerate() {
         let start = mesh.triangles.len();
         match &p.shape {
@@ -116,6 +126,9 @@ pub fn tessellate(net: &Network, segments: usize) -> Result<Mesh> {
             Shape::Torus { c, n, e1, e2, major, minor, angle } => {
                 max_r = max_r.max(*minor);
                 let steps = ((angle / dpsi).ceil() as usize).max(1);
+                let chord = 1.0 - (angle / steps as f64 / 2.0).cos();
+                bend_in = bend_in.max((major + minor) * chord);
+                bend_out = bend_out.max((major - minor) * chord);
                 let at = |i: usize, j: usize| {
                     let phi = angle * i as f64 / steps as f64;
                     let radial = *e1 * phi.cos() + *e2 * phi.sin();
@@ -163,7 +176,10 @@ pub fn tessellate(net: &Network, segments: usize) -> Result<Mesh> {
         }
         clip(&geom, pi, p, &mut mesh, start);
     }
-    mesh.sagitta_m = max_r * (1.0 - (dpsi / 2.0).cos());
+    // A facet of a split quad deviates from the surface at most at its
+    // diagonal's midpoint, by the two directions' sagittas added.
+    mesh.sagitta_m = max_r * (1.0 - (dpsi / 2.0).cos()) + bend_in;
+    mesh.bulge_m = bend_out;
     Ok(mesh)
 }
 

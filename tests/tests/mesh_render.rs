@@ -77,3 +77,54 @@ fn triangle_is_one_sided_and_exact() {
     assert!(g.trace(DVec3::new(0.0, 0.0, 1.0), -d, 0.0, f64::INFINITY).is_none(), "back face culled");
     assert!(g.trace(o, DVec3::new(2.0, 0.0, 1.0).normalize(), 0.0, f64::INFINITY).is_none(), "outside the edges");
 }
+
+/// In a bend the chords along the bend angle add to the circumferential
+/// sagitta: facets lie in front of the true wall at the outer side of the
+/// bend and behind it at the inner (saddle) side. Every pixel's gap along
+/// the normal lies within `-bulge_m .. sagitta_m`, and both bounds are
+/// approached (so neither is loose by more than a factor of 2).
+#[test]
+fn bend_mesh_agrees_with_analytic_within_sagitta_and_bulge() {
+    let scene = Scene::load(&scene_path("bend90")).unwrap();
+    let net = Network::build(&scene).unwrap();
+    let segments = 128;
+    let mesh = tessellate(&net, segments).unwrap();
+    // bend90: bend radius R = 0.6 m, pipe radius r = 0.2 m, 90 degrees in
+    // ceil((pi / 2) / (2 pi / 128)) = 32 steps of 2.8125 degrees.
+    let chord = 1.0 - (std::f64::consts::FRAC_PI_2 / 32.0 / 2.0).cos();
+    let circ = 0.2 * (1.0 - (std::f64::consts::PI / segments as f64).cos());
+    assert!((mesh.sagitta_m - (circ + 0.8 * chord)).abs() < 1e-12, "sagitta {}", mesh.sagitta_m);
+    assert!((mesh.bulge_m - 0.4 * chord).abs() < 1e-12, "bulge {}", mesh.bulge_m);
+    let profile = CameraProfile::load("ideal", &[]).unwrap();
+    let an = Renderer::new(&scene, profile.clone()).unwrap();
+    let me = Renderer::with_geometry(&scene, profile, SceneGeometry::from_mesh(&mesh)).unwrap();
+    // The last frame: the bend's start 0.3 m ahead, the bend fills the view.
+    let k = an.len() - 1;
+    let (fa, fm) = (an.render(k, 1).unwrap().frame, me.render(k, 1).unwrap().frame);
+    let (ta, tm) = (fa.channel(ch::GT_RANGE).unwrap(), fm.channel(ch::GT_RANGE).unwrap());
+    let (la, lm) = (fa.channel(ch::GT_LABEL).unwrap(), fm.channel(ch::GT_LABEL).unwrap());
+    let (nx, ny, nz) = (fa.channel(ch::GT_NORMAL_X).unwrap(), fa.channel(ch::GT_NORMAL_Y).unwrap(), fa.channel(ch::GT_NORMAL_Z).unwrap());
+    let cam = &an.camera;
+    let (mut lo, mut hi): (f64, f64) = (0.0, 0.0);
+    let mut same = 0;
+    for row in 0..cam.height {
+        for col in 0..cam.width {
+            let i = row * cam.width + col;
+            if la[i] != lm[i] || ta[i] <= 0.0 {
+                continue;
+            }
+            same += 1;
+            let d = cam.pixel_ray(col, row);
+            let cos = DVec3::new(nx[i] as f64, ny[i] as f64, nz[i] as f64).dot(-d);
+            let gap = (ta[i] as f64 - tm[i] as f64) * cos;
+            // 1e-6 m: f32 storage of ranges of a few metres.
+            assert!(gap <= mesh.sagitta_m + 1e-6 && gap >= -mesh.bulge_m - 1e-6, "({col},{row}): gap {gap}, bounds -{} .. {}", mesh.bulge_m, mesh.sagitta_m);
+            lo = lo.min(gap);
+            hi = hi.max(gap);
+        }
+    }
+    assert!(same as f64 > 0.99 * cam.len() as f64, "{same} pixels with the same label");
+    eprintln!("gap {lo:.3e} .. {hi:.3e} m, bounds -{:.3e} .. {:.3e}", mesh.bulge_m, mesh.sagitta_m);
+    assert!(hi > 0.5 * mesh.sagitta_m, "largest gap {hi} far below the sagitta {}", mesh.sagitta_m);
+    assert!(lo < -0.5 * mesh.bulge_m, "no facet behind the wall at the inner side of the bend: {lo}");
+}
