@@ -65,7 +65,46 @@ pub fn multipath(scene: &std::path::Path, bounces: u32, spps: &[u32], draws: usi
     let profile = CameraProfile::load("ideal", &[]).map_err(|e| e.to_string())?;
     let mut r = Renderer::new(&scene_file, profile).map_err(|e| e.to_string())?;
     let mut out = format!("{} threads, {} indirect bounce(s), {} draws per setting\n", rayon::current_num_threads(), bounces, draws);
-    let mut last = None;
+    let points = multipath_noise(&mut r, 0, bounces, spps, draws)?;
+    for p in &points {
+        out += &format!("S = {:5}: {:.3} s/frame, per-pixel noise median {:.2} mm, p95 {:.2} mm, mean range error {:.2} mm\n", p.spp, p.seconds_per_frame, p.median_mm, p.p95_mm, p.mean_error_mm);
+    }
+    if let Some(p) = points.last() {
+        let (s_med, t_med) = p.at_target(p.median_mm, target_mm);
+        let (s_p95, t_p95) = p.at_target(p.p95_mm, target_mm);
+        out += &format!("{target_mm} mm per-pixel noise: median pixel at S = {s_med:.0} ({t_med:.3} s/frame), 95 % of pixels at S = {s_p95:.0} ({t_p95:.3} s/frame), by 1/sqrt(S) from S = {}", p.spp);
+    }
+    Ok(out)
+}
+
+/// One point of [`multipath_noise`].
+#[derive(Debug, Clone, Copy)]
+pub struct NoisePoint {
+    pub spp: u32,
+    pub seconds_per_frame: f64,
+    /// Median and 95th percentile over the pixels of the per-pixel standard
+    /// deviation of the range error (mm).
+    pub median_mm: f64,
+    pub p95_mm: f64,
+    /// Image mean of the range error (mm).
+    pub mean_error_mm: f64,
+}
+
+impl NoisePoint {
+    /// Samples per pixel and seconds per frame at which `noise_mm` (one of
+    /// this point's noise figures) falls to `target_mm`, by the 1/sqrt(S)
+    /// law.
+    pub fn at_target(&self, noise_mm: f64, target_mm: f64) -> (f64, f64) {
+        let s = self.spp as f64 * (noise_mm / target_mm).powi(2);
+        (s, self.seconds_per_frame * s / self.spp as f64)
+    }
+}
+
+/// The measurement of [`multipath`] on a prepared renderer (any geometry,
+/// any sub-pixel setting): frame `index`, `bounces` indirect bounces, for
+/// each S of `spps` `draws` frames with different seeds.
+pub fn multipath_noise(r: &mut Renderer, index: usize, bounces: u32, spps: &[u32], draws: usize) -> Result<Vec<NoisePoint>, String> {
+    let mut points = Vec::new();
     for &s in spps {
         r.multipath = Some((bounces, s));
         let n = r.camera.len();
@@ -73,7 +112,7 @@ pub fn multipath(scene: &std::path::Path, bounces: u32, spps: &[u32], draws: usi
         let mut sum2 = vec![0.0f64; n];
         let t0 = Instant::now();
         for k in 0..draws {
-            let f = r.render(0, 1000 + k as u64).map_err(|e| e.to_string())?.frame;
+            let f = r.render(index, 1000 + k as u64).map_err(|e| e.to_string())?.frame;
             let (a, b) = (f.channel("range").map_err(|e| e.to_string())?, f.channel("gt.range_direct").map_err(|e| e.to_string())?);
             for i in 0..n {
                 let e = (a[i] - b[i]) as f64;
@@ -86,20 +125,7 @@ pub fn multipath(scene: &std::path::Path, bounces: u32, spps: &[u32], draws: usi
         let mut sd: Vec<f64> = (0..n).map(|i| ((sum2[i] - sum[i] * sum[i] / m) / (m - 1.0)).max(0.0).sqrt() * 1e3).collect();
         let mean_err = sum.iter().sum::<f64>() / (m * n as f64) * 1e3;
         sd.sort_by(f64::total_cmp);
-        let (med, p95) = (sd[n / 2], sd[n * 95 / 100]);
-        out += &format!("S = {s:5}: {:.3} s/frame, per-pixel noise median {med:.2} mm, p95 {p95:.2} mm, mean range error {mean_err:.2} mm\n", per_frame);
-        last = Some((s, per_frame, med, p95));
+        points.push(NoisePoint { spp: s, seconds_per_frame: per_frame, median_mm: sd[n / 2], p95_mm: sd[n * 95 / 100], mean_error_mm: mean_err });
     }
-    if let Some((s, t, med, p95)) = last {
-        let s_med = s as f64 * (med / target_mm).powi(2);
-        let s_p95 = s as f64 * (p95 / target_mm).powi(2);
-        out += &format!(
-            "{target_mm} mm per-pixel noise: median pixel at S = {:.0} ({:.3} s/frame), 95 % of pixels at S = {:.0} ({:.3} s/frame), by 1/sqrt(S) from S = {s}",
-            s_med,
-            t * s_med / s as f64,
-            s_p95,
-            t * s_p95 / s as f64
-        );
-    }
-    Ok(out)
+    Ok(points)
 }
