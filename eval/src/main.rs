@@ -87,6 +87,9 @@ enum Command {
         /// Multipath samples per pixel, each renderer, each bounce setting.
         #[arg(long, default_value_t = 2048)]
         spp: u32,
+        /// Mitsuba's samples per pixel with 1 and 2 bounces (default: --spp).
+        #[arg(long)]
+        mitsuba_spp: Option<u32>,
         /// Samples per pixel with unlimited bounces (default: --spp).
         #[arg(long)]
         spp_unlimited: Option<u32>,
@@ -112,6 +115,17 @@ enum Command {
         /// label regions are still reported).
         #[arg(long)]
         image_mean_only: bool,
+        /// Also measure each renderer's time to 2 mm per-pixel noise of the
+        /// one-bounce multipath range error, at these samples per pixel.
+        #[arg(long, value_delimiter = ',')]
+        timing: Vec<u32>,
+        /// Independent renders per --timing point.
+        #[arg(long, default_value_t = 8)]
+        timing_draws: usize,
+        /// Also compare --unlimited-bounces bounces on both sides (Mitsuba
+        /// max_depth = bounces + 2), besides Mitsuba's unlimited depth.
+        #[arg(long)]
+        like_for_like: bool,
     },
     /// Measure rendering speed (frames and rays per second, no file writing).
     Bench {
@@ -185,8 +199,8 @@ fn run(cli: Cli) -> Result<String, String> {
             Ok(format!("wrote {} triangles ({} segments, sagitta {:.1} um) to {}", mesh.triangles.len(), segments, mesh.sagitta_m * 1e6, out.display()))
         }
         Command::Navigate { data, out, config, debug } => navigate::run(&data, &out, config.as_deref(), debug),
-        Command::Crosscheck { scene, frame, spp, spp_unlimited, segments, unlimited_bounces, out, perturb, python, seed, image_mean_only } => {
-            let (text, agree) = crosscheck::run(&crosscheck::Options { scene, frame, spp, spp_unlimited, segments, tof_unlimited_bounces: unlimited_bounces, out, perturb, python, seed, check_regions: !image_mean_only })?;
+        Command::Crosscheck { scene, frame, spp, mitsuba_spp, spp_unlimited, segments, unlimited_bounces, out, perturb, python, seed, image_mean_only, timing, timing_draws, like_for_like } => {
+            let (text, agree) = crosscheck::run(&crosscheck::Options { scene, frame, spp, mitsuba_spp, spp_unlimited, segments, tof_unlimited_bounces: unlimited_bounces, out, perturb, python, seed, check_regions: !image_mean_only, timing, timing_draws, like_for_like })?;
             if agree { Ok(text) } else { Err(format!("{text}\ncrosscheck: MISMATCH")) }
         }
         Command::Bench { scene, camera, seconds, sets, multipath, spp, draws } => match multipath {
