@@ -92,7 +92,8 @@ pub struct Options {
     /// Mitsuba's multipath samples per pixel with 1 and 2 bounces (default:
     /// spp): its BSDF-sampled estimate converges more slowly.
     pub mitsuba_spp: Option<u32>,
-    /// Samples per pixel of the unlimited-bounce render (default: spp).
+    /// Samples per pixel of the unlimited-bounce render (default: spp; 0:
+    /// not rendered).
     pub spp_unlimited: Option<u32>,
     /// Tessellation: segments around each pipe.
     pub segments: usize,
@@ -961,7 +962,10 @@ pub fn run(opt: &Options) -> Result<(String, bool), String> {
     let scene = Scene::load(&opt.scene).map_err(|e| e.to_string())?;
     let net = Network::build(&scene).map_err(|e| e.to_string())?;
     let exact = tessellate(&net, opt.segments).map_err(|e| e.to_string())?;
-    let sets = settings(opt.tof_unlimited_bounces, opt.like_for_like);
+    let mut sets = settings(opt.tof_unlimited_bounces, opt.like_for_like);
+    if opt.spp_unlimited == Some(0) {
+        sets.retain(|s| s.checked);
+    }
     let spp: Vec<u32> = sets.iter().map(|s| if s.checked { opt.spp } else { opt.spp_unlimited.unwrap_or(opt.spp) }).collect();
     let mi_spp: Vec<u32> = sets.iter().map(|s| if s.checked { opt.mitsuba_spp.unwrap_or(opt.spp) } else { opt.spp_unlimited.unwrap_or(opt.spp) }).collect();
     if !opt.timing.is_empty() && opt.timing_draws < 2 {

@@ -97,7 +97,8 @@ enum Command {
         /// Mitsuba's samples per pixel with 1 and 2 bounces (default: --spp).
         #[arg(long)]
         mitsuba_spp: Option<u32>,
-        /// Samples per pixel with unlimited bounces (default: --spp).
+        /// Samples per pixel with unlimited bounces (default: --spp; 0: skip
+        /// the unlimited and like-for-like settings).
         #[arg(long)]
         spp_unlimited: Option<u32>,
         /// Segments around each pipe's circumference of the shared mesh.
