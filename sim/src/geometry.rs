@@ -8,6 +8,7 @@
 //! no tessellation. Intersections are computed in f64 (obvhs traverses in
 //! f32 and only orders candidates); hits are exact to f64 round-off.
 
+use crate::lanes::{F4, V4};
 use crate::network::{Network, NodeKind};
 use crate::quartic;
 use crate::sensor::trig;
@@ -72,6 +73,48 @@ pub struct Hit {
     /// Unit normal facing the ray origin.
     pub normal: DVec3,
     pub prim: usize,
+}
+
+/// The hits of four rays, lane by lane (see [`SceneGeometry::trace_among4`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Hits4 {
+    /// Ray parameter of the hit; the search limit where `prim` is [`Hits4::NONE`].
+    pub t: F4,
+    pub prim: [u32; 4],
+    pub point: V4,
+    /// Unit normal facing the ray origin.
+    pub normal: V4,
+}
+
+impl Hits4 {
+    /// `prim` of a lane without a hit.
+    pub const NONE: u32 = u32::MAX;
+
+    #[inline(always)]
+    fn set(&mut self, m: crate::lanes::M4, t: F4, id: u32, point: V4, normal: V4) {
+        self.t = F4::select(m, t, self.t);
+        self.point = V4::select(m, point, self.point);
+        self.normal = V4::select(m, normal, self.normal);
+        for k in 0..4 {
+            if m.lane(k) {
+                self.prim[k] = id;
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn set_lane(&mut self, k: usize, h: Hit) {
+        self.t.0[k] = h.t;
+        self.prim[k] = h.prim as u32;
+        self.point.set_lane(k, h.point);
+        self.normal.set_lane(k, h.normal);
+    }
+
+    /// Lane `k` as a [`Hit`].
+    #[inline(always)]
+    pub fn lane(&self, k: usize) -> Option<Hit> {
+        (self.prim[k] != Self::NONE).then(|| Hit { t: self.t.0[k], point: self.point.lane(k), normal: self.normal.lane(k), prim: self.prim[k] as usize })
+    }
 }
 
 impl Primitive {
@@ -513,6 +556,109 @@ impl SceneGeometry {
             }
             if let Some(h) = self.visible_hit(id as usize, o, d, tmin, limit) {
                 best = Some(h);
+            }
+        }
+        best
+    }
+
+    /// Four rays from one origin `o` traced together among `cands` (from
+    /// [`Self::cull`] for a pyramid that holds all four): the same hits,
+    /// bit for bit, as four calls of [`Self::trace_among`]. Cylinders and
+    /// disks, the primitives that most primary rays meet, are intersected
+    /// in four SIMD lanes ([`crate::lanes`]) with the scalar code's
+    /// arithmetic; the other shapes, and surfaces that other pipes clip,
+    /// lane by lane by the scalar code.
+    #[inline(always)]
+    pub fn trace_among4(&self, cands: &[(f64, u32)], o: DVec3, d: &V4, tmin: f64, tmax: f64) -> Hits4 {
+        let mut best = Hits4 { t: F4::splat(tmax), prim: [Hits4::NONE; 4], point: V4::splat(DVec3::ZERO), normal: V4::splat(DVec3::ZERO) };
+        let tmin4 = F4::splat(tmin);
+        let zero = F4::splat(0.0);
+        for &(lower, id) in cands {
+            // A lane whose hit lies nearer than `lower` can gain nothing
+            // here (every root is at least `lower`), so no lane need be
+            // masked: its limit `best.t` rejects the roots.
+            if lower > best.t.max_lane() {
+                break;
+            }
+            let p = &self.prims[id as usize];
+            match &p.shape {
+                Shape::Cylinder { a, u, len, r } => {
+                    let w = o - *a;
+                    let wd = w.dot(*u);
+                    let wp = w - *u * wd;
+                    let qc = wp.length_squared() - r * r;
+                    let dd = d.dot(*u);
+                    let dp = V4 { x: d.x - u.x * dd, y: d.y - u.y * dd, z: d.z - u.z * dd };
+                    let qa = dp.x * dp.x + dp.y * dp.y + dp.z * dp.z;
+                    let qb = dp.dot(wp);
+                    let disc = qb * qb - qa * qc;
+                    let ok = qa.ge(F4::splat(1e-300)) & disc.ge(zero);
+                    if !ok.any() {
+                        continue;
+                    }
+                    let sq = disc.sqrt();
+                    let q = -(qb + qb.signum() * sq);
+                    let q0 = q.eq(zero);
+                    let tq = -qb / qa;
+                    let (t0, t1) = (F4::select(q0, tq, q / qa), F4::select(q0, tq, qc / q));
+                    let swap = t0.gt(t1);
+                    let (t0, t1) = (F4::select(swap, t1, t0), F4::select(swap, t0, t1));
+                    let (s0, s1) = (wd + t0 * dd, wd + t1 * dd);
+                    let lenv = F4::splat(*len);
+                    let v0 = ok & t0.gt(tmin4) & t0.lt(best.t) & s0.ge(zero) & s0.le(lenv);
+                    let v1 = ok & t1.gt(tmin4) & t1.lt(best.t) & s1.ge(zero) & s1.le(lenv);
+                    let v = v0 | v1;
+                    if !v.any() {
+                        continue;
+                    }
+                    let inv_r = 1.0 / *r;
+                    let normal_at = |point: &V4, s: F4| V4 { x: ((point.x - a.x) - u.x * s) * inv_r, y: ((point.y - a.y) - u.y * s) * inv_r, z: ((point.z - a.z) - u.z * s) * inv_r };
+                    if p.clip.is_empty() {
+                        // The nearer valid root of each lane.
+                        let (t, s) = (F4::select(v0, t0, t1), F4::select(v0, s0, s1));
+                        let point = d.point_at(o, t);
+                        let n = normal_at(&point, s);
+                        best.set(v, t, id, point, n.facing(d));
+                    } else {
+                        for k in 0..4 {
+                            for (t, s, vk) in [(t0.0[k], s0.0[k], v0.lane(k)), (t1.0[k], s1.0[k], v1.lane(k))] {
+                                if !vk {
+                                    continue;
+                                }
+                                let dk = d.lane(k);
+                                let point = o + dk * t;
+                                if p.clip.iter().any(|&j| self.prims[j as usize].contains(point)) {
+                                    continue;
+                                }
+                                let n = (point - *a - *u * s) * inv_r;
+                                best.set_lane(k, Hit { t, point, normal: if n.dot(dk) > 0.0 { -n } else { n }, prim: id as usize });
+                                break;
+                            }
+                        }
+                    }
+                }
+                Shape::Disk { c, n, r } if p.clip.is_empty() => {
+                    let den = d.dot(*n);
+                    let num = (*c - o).dot(*n);
+                    let t = num / den;
+                    let point = d.point_at(o, t);
+                    let (px, py, pz) = (point.x - c.x, point.y - c.y, point.z - c.z);
+                    let v = den.abs().ge(F4::splat(1e-300)) & t.gt(tmin4) & t.lt(best.t) & (px * px + py * py + pz * pz).le(F4::splat(r * r));
+                    if !v.any() {
+                        continue;
+                    }
+                    best.set(v, t, id, point, V4::splat(*n).facing(d));
+                }
+                _ => {
+                    for k in 0..4 {
+                        if lower > best.t.0[k] {
+                            continue;
+                        }
+                        if let Some(h) = self.visible_hit(id as usize, o, d.lane(k), tmin, best.t.0[k]) {
+                            best.set_lane(k, h);
+                        }
+                    }
+                }
             }
         }
         best

@@ -18,6 +18,7 @@
 
 pub mod error;
 pub mod geometry;
+pub mod lanes;
 pub mod mesh;
 pub mod multipath;
 pub mod network;

@@ -11,7 +11,7 @@
 //! There is no lens fall-off in the ideal profile.
 
 use crate::error::{Result, SimError};
-use crate::geometry::{Hit, RayPyramid, SceneGeometry};
+use crate::geometry::{Hit, Hits4, RayPyramid, SceneGeometry};
 use crate::sensor::capture::ADAPTIVE_BEND;
 use crate::multipath::{MultipathParams, indirect_pixel, pixel_rng};
 use crate::network::Network;
@@ -20,6 +20,8 @@ use crate::scene::Scene;
 use crate::sensor::{self, LightImage, Sensor};
 use crate::trajectory::{self, CameraPose};
 use crate::truth::frame_truth;
+use crate::lanes::{F4, M4, V4};
+use crate::sensor::trig;
 use glam::DVec3;
 use rayon::prelude::*;
 use tofpipe_core::camera::CameraModel;
@@ -34,6 +36,122 @@ pub const NEAR_CLIP_M: f64 = 1e-6;
 /// (pixels): small enough that a tile sees few primitives, large enough
 /// that culling costs little next to tracing.
 pub const TILE_PX: usize = 8;
+
+crate::simd_fn! {
+    /// The hits of one row's rays `rays` (camera frame, turned by `rotm`)
+    /// from `o` into `out`: among each tile's culled primitives `culled`
+    /// (four rays at a time where four neighbours share a tile), else
+    /// through the BVH.
+    #[allow(clippy::too_many_arguments)]
+    fn trace_row(geom: &SceneGeometry, culled: Option<&[Vec<(f64, u32)>]>, tiles_x: usize, rays: &[DVec3], rotm: &glam::DMat3, o: DVec3, row: usize, lanes: bool, out: &mut Vec<Option<Hit>>) {
+        out.clear();
+        let w = rays.len();
+        let Some(tiles) = culled else {
+            out.extend(rays.iter().map(|&r| geom.trace(o, *rotm * r, NEAR_CLIP_M, f64::INFINITY)));
+            return;
+        };
+        let tile_row = &tiles[(row / TILE_PX) * tiles_x..];
+        let mut col = 0;
+        while col < w {
+            let cands = &tile_row[col / TILE_PX];
+            if lanes && col + 4 <= w && col / TILE_PX == (col + 3) / TILE_PX {
+                let d = V4::from_lanes([rays[col], rays[col + 1], rays[col + 2], rays[col + 3]]).rotated(rotm);
+                let hits = geom.trace_among4(cands, o, &d, NEAR_CLIP_M, f64::INFINITY);
+                out.extend((0..4).map(|k| hits.lane(k)));
+                col += 4;
+            } else {
+                out.push(geom.trace_among(cands, o, *rotm * rays[col], NEAR_CLIP_M, f64::INFINITY));
+                col += 1;
+            }
+        }
+    }
+}
+
+/// What [`direct_row`] needs of a frame.
+struct DirectFrame<'a> {
+    geom: &'a SceneGeometry,
+    /// Culled candidates of each tile.
+    tiles: &'a [Vec<(f64, u32)>],
+    tiles_x: usize,
+    /// One ray per pixel, camera frame.
+    rays: &'a [DVec3],
+    rotm: glam::DMat3,
+    invm: glam::DMat3,
+    o: DVec3,
+    labels: &'a [f32],
+    i0: f64,
+    modulation_hz: f64,
+    ambiguity: f64,
+}
+
+/// One row of the light and truth images.
+struct RowOut<'a> {
+    re: &'a mut [f64],
+    im: &'a mut [f64],
+    dc: &'a mut [f64],
+    range: &'a mut [f32],
+    depth: &'a mut [f32],
+    label: &'a mut [f32],
+    range_direct: &'a mut [f32],
+    normal: [&'a mut [f32]; 3],
+}
+
+crate::simd_fn! {
+    /// One row of a frame with one ray per pixel and direct light only,
+    /// four pixels at a time: trace ([`SceneGeometry::trace_among4`]),
+    /// radiometry and phasor ([`trig::sin_cos_turns4`]) and truth in SIMD
+    /// lanes, with the arithmetic of [`Renderer::shade`] and the per-pixel
+    /// code, so that it writes the same bits.
+    fn direct_row(fr: &DirectFrame, row: usize, out: &mut RowOut) {
+        let w = out.re.len();
+        let rays = &fr.rays[row * w..(row + 1) * w];
+        let tile_row = &fr.tiles[(row / TILE_PX) * fr.tiles_x..];
+        let nothing = Label::Nothing.code();
+        let mut col = 0;
+        while col < w {
+            // Up to four pixels of one tile; a short group repeats its last ray.
+            let end = (col + 4).min(w).min((col / TILE_PX + 1) * TILE_PX);
+            let lane_col = |k: usize| (col + k).min(end - 1);
+            let dcam = V4::from_lanes([rays[lane_col(0)], rays[lane_col(1)], rays[lane_col(2)], rays[lane_col(3)]]);
+            let d = dcam.rotated(&fr.rotm);
+            let h = fr.geom.trace_among4(&tile_row[col / TILE_PX], fr.o, &d, NEAR_CLIP_M, f64::INFINITY);
+            let hit = M4(h.prim.map(|p| if p != Hits4::NONE { u64::MAX } else { 0 }));
+            let rho = F4(h.prim.map(|p| if p != Hits4::NONE { fr.geom.prims[p as usize].albedo } else { 0.0 }));
+            let minus_d = V4 { x: -d.x, y: -d.y, z: -d.z };
+            let cos = h.normal.dot4(&minus_d).max(F4::splat(0.0));
+            let a = rho * fr.i0 * cos / (h.t * h.t);
+            let (sin, cosp) = trig::sin_cos_turns4(fr.modulation_hz * (2.0 * h.t) / crate::profile::C);
+            // As the per-pixel path sums them: 0 + direct, + 0 indirect, / 1 ray.
+            let zero = F4::splat(0.0);
+            let sum = |v: F4| F4::select(hit, ((0.0 + v) + 0.0) * 1.0, zero);
+            let (re, im, dc) = (sum(a * cosp), sum(a * -sin), sum(a));
+            let nc = h.normal.rotated(&fr.invm);
+            let depth = h.t * dcam.z;
+            for k in 0..end - col {
+                let c = col + k;
+                out.re[c] = re.0[k];
+                out.im[c] = im.0[k];
+                out.dc[c] = dc.0[k];
+                if h.prim[k] == Hits4::NONE {
+                    (out.range[c], out.depth[c], out.label[c], out.range_direct[c]) = (0.0, 0.0, nothing, 0.0);
+                    for n in out.normal.iter_mut() {
+                        n[c] = 0.0;
+                    }
+                    continue;
+                }
+                let t = h.t.0[k];
+                out.range[c] = t as f32;
+                out.depth[c] = depth.0[k] as f32;
+                out.label[c] = fr.labels[h.prim[k] as usize];
+                out.range_direct[c] = (if t < fr.ambiguity { t } else { t.rem_euclid(fr.ambiguity) }) as f32;
+                out.normal[0][c] = nc.x.0[k] as f32;
+                out.normal[1][c] = nc.y.0[k] as f32;
+                out.normal[2][c] = nc.z.0[k] as f32;
+            }
+            col = end;
+        }
+    }
+}
 
 /// Per-pixel truth of the pixel-centre ray.
 #[derive(Debug, Clone)]
@@ -78,6 +196,10 @@ pub struct Renderer {
     pub multipath: Option<(u32, u32)>,
     /// The sensor model, prepared once (fixed patterns, PSF kernels).
     pub sensor: Sensor,
+    /// Trace and shade four pixels at a time in SIMD lanes where the
+    /// frame allows (default). `false` runs the one-ray-at-a-time code:
+    /// the same bits, slower; the reference the lanes are tested against.
+    pub lanes: bool,
 }
 
 impl Renderer {
@@ -133,7 +255,7 @@ impl Renderer {
         let mp = &profile.sensor.multipath;
         let multipath = (mp.bounces() > 0).then_some((mp.bounces(), mp.samples));
         let sensor = Sensor::new(&profile.sensor, profile.modulation_hz, &camera);
-        Ok(Renderer { net, geom, profile, camera, poses, trajectory, rays, centre_rays, n_sub: n, pyramids, tiles_x, multipath, sensor })
+        Ok(Renderer { net, geom, profile, camera, poses, trajectory, rays, centre_rays, n_sub: n, pyramids, tiles_x, multipath, sensor, lanes: true })
     }
 
     /// Number of frames of the trajectory.
@@ -197,10 +319,24 @@ impl Renderer {
             Some(tiles) => self.geom.trace_among(&tiles[(row / TILE_PX) * self.tiles_x + col / TILE_PX], o, d, NEAR_CLIP_M, f64::INFINITY),
             None => self.geom.trace(o, d, NEAR_CLIP_M, f64::INFINITY),
         };
+        // The pixel-centre ray's hit of every pixel of a row, four rays at a
+        // time where they share a tile.
+        let row_hits = |row: usize, out: &mut Vec<Option<Hit>>| {
+            let rays = if n2 == 1 { &self.rays[..] } else { &self.centre_rays[..] };
+            trace_row(&self.geom, culled.as_deref(), self.tiles_x, &rays[row * w..(row + 1) * w], &rotm, o, row, self.lanes, out)
+        };
         // With sub-pixel rays, every pixel's centre ray first: it gives the
         // truth and, with `adaptive`, tells the edges from smooth surfaces.
         let centres: Vec<Option<Hit>> = if n2 > 1 {
-            (0..w * h).into_par_iter().with_min_len(w).map(|p| primary(p / w, p % w, rotm * self.centre_rays[p])).collect()
+            let rows: Vec<Vec<Option<Hit>>> = (0..h)
+                .into_par_iter()
+                .map(|row| {
+                    let mut v = Vec::with_capacity(w);
+                    row_hits(row, &mut v);
+                    v
+                })
+                .collect();
+            rows.concat()
         } else {
             Vec::new()
         };
@@ -222,6 +358,11 @@ impl Renderer {
         let shade = |hit: &Hit, d: DVec3, key: usize, direct: &mut [f64; 3], indirect: &mut [f64; 3], with_direct: bool| {
             self.shade(o, hit, d, mp.as_ref(), (seed, frame, key as u64), direct, indirect, with_direct)
         };
+        // One ray per pixel and direct light only: whole rows in SIMD lanes.
+        let direct = match (&culled, n2, &mp) {
+            (Some(tiles), 1, None) if self.lanes => Some(DirectFrame { geom: &self.geom, tiles, tiles_x: self.tiles_x, rays: &self.rays, rotm, invm, o, labels: &labels, i0, modulation_hz: f, ambiguity }),
+            _ => None,
+        };
         let mut light = LightImage::zeros(w, h);
         let mut truth = TruthImages { range: vec![0.0; w * h], depth: vec![0.0; w * h], label: vec![0.0; w * h], range_direct: vec![0.0; w * h], normal: [vec![0.0; w * h], vec![0.0; w * h], vec![0.0; w * h]] };
         let [nx, ny, nz] = &mut truth.normal;
@@ -239,12 +380,20 @@ impl Renderer {
             .zip(nz.par_chunks_mut(w))
             .enumerate()
             .for_each(|(row, (((((((((re, im), dc), tr), td), tl), trd), tnx), tny), tnz))| {
+                if let Some(fr) = &direct {
+                    direct_row(fr, row, &mut RowOut { re, im, dc, range: tr, depth: td, label: tl, range_direct: trd, normal: [tnx, tny, tnz] });
+                    return;
+                }
+                let mut hits = Vec::new();
+                if n2 == 1 {
+                    row_hits(row, &mut hits);
+                }
                 for col in 0..w {
                     let p = row * w + col;
                     let (mut direct, mut indirect) = ([0.0f64; 3], [0.0f64; 3]);
                     let centre_hit = if n2 == 1 {
                         let d = rotm * self.rays[p];
-                        let hit = primary(row, col, d);
+                        let hit = hits[col];
                         if let Some(hit) = &hit {
                             shade(hit, d, p, &mut direct, &mut indirect, true);
                         }

@@ -45,3 +45,32 @@ fn same_scene_and_seed_give_the_same_bytes() {
     assert_eq!(ds.meta.frames[4].truth.landmarks.len(), 1);
     assert_eq!(ds.meta.camera.fx, 200.0);
 }
+
+/// Tracing and shading four pixels at a time in SIMD lanes writes the same
+/// bits as the one-ray-at-a-time code, in every channel: every 7th frame of
+/// the network and of the obstacle scenes, ideal camera (one ray per pixel)
+/// and sr3000 without multipath (adaptive sub-pixel rays, all defects).
+#[test]
+fn simd_lanes_give_the_bits_of_one_ray_at_a_time() {
+    let mut compared = 0;
+    for (scene, camera, sets) in [
+        ("network", "ideal", &[][..]),
+        ("obstacle_box", "ideal", &[][..]),
+        ("obstacle_blocking", "ideal", &[][..]),
+        ("t_junction", "sr3000", &["sensor.multipath.enabled=false"][..]),
+    ] {
+        let mut r = renderer(scene, camera, sets);
+        for k in (0..r.len()).step_by(7) {
+            r.lanes = true;
+            let a = r.render(k, 3).unwrap().frame;
+            r.lanes = false;
+            let b = r.render(k, 3).unwrap().frame;
+            for name in a.channel_names() {
+                let (x, y) = (a.channel(name).unwrap(), b.channel(name).unwrap());
+                assert!(x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits()), "{scene} {camera} frame {k} channel {name} differs");
+                compared += 1;
+            }
+        }
+    }
+    assert!(compared > 300, "{compared}");
+}

@@ -85,14 +85,17 @@ fn bvh_agrees_with_brute_force_on_the_network() {
 /// Tracing a bundle of rays among the primitives its pyramid can reach
 /// (the renderer's path for primary rays) finds the same closest visible
 /// hit as testing every primitive: random bundles of 8 x 8 rays, up to
-/// 6 degrees across, from every 10th pose of the network and from the
-/// T-junction scene.
+/// 6 degrees across, from every 10th pose of the network, T-junction and
+/// obstacle scenes. Four rays traced together in SIMD lanes give the same
+/// bits as one at a time.
 #[test]
 fn culled_bundles_agree_with_brute_force() {
     use tofpipe_sim::geometry::RayPyramid;
     let mut rng = rand_pcg::Pcg64::seed_from_u64(4);
+    use tofpipe_sim::lanes::V4;
     let mut hits = 0;
-    for scene in ["network", "t_junction", "obstacle_box"] {
+    let mut lane_hits = 0;
+    for scene in ["network", "t_junction", "obstacle_box", "obstacle_blocking"] {
         let r = renderer(scene, "ideal", &[]);
         assert!(r.geom.culls(), "{scene}: {} primitives", r.geom.prims.len());
         let mut cands = Vec::new();
@@ -106,6 +109,18 @@ fn culled_bundles_agree_with_brute_force() {
                 let py = RayPyramid::enclosing(&rays);
                 assert!(rays.iter().all(|d| py.normals.iter().all(|n| n.dot(*d) <= 0.0)), "pyramid leaves out a ray");
                 r.geom.cull(pose.position, &py, &mut cands);
+                // Four rays at a time in SIMD lanes: the same bits as one
+                // at a time (hit point and normal included).
+                for q in rays.chunks(4) {
+                    let lanes = r.geom.trace_among4(&cands, pose.position, &V4::from_lanes([q[0], q[1], q[2], q[3]]), 1e-6, f64::INFINITY);
+                    for (k, d) in q.iter().enumerate() {
+                        let l = lanes.lane(k);
+                        let s = r.geom.trace_among(&cands, pose.position, *d, 1e-6, f64::INFINITY);
+                        let bits = |h: Option<tofpipe_sim::geometry::Hit>| h.map(|h| (h.prim, h.t.to_bits(), h.point.to_array().map(f64::to_bits), h.normal.to_array().map(f64::to_bits)));
+                        assert_eq!(bits(l), bits(s), "{scene} pose {k} dir {d}: four lanes vs one ray");
+                        lane_hits += l.is_some() as usize;
+                    }
+                }
                 for d in &rays {
                     let a = r.geom.trace_among(&cands, pose.position, *d, 1e-6, f64::INFINITY);
                     let b = r.geom.trace_brute_force(pose.position, *d, 1e-6, f64::INFINITY);
@@ -123,4 +138,5 @@ fn culled_bundles_agree_with_brute_force() {
         }
     }
     assert!(hits > 50_000, "{hits}");
+    assert_eq!(lane_hits, hits);
 }

@@ -6,6 +6,7 @@
 //! fraction of libm's general routines, and give the same bits on every
 //! x86-64 or ARM CPU (libm picks FMA or non-FMA code by the CPU it runs on).
 
+use crate::lanes::{F4, M4};
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI, TAU};
 
 /// `tan(pi / 8)`: the reduction point of [`atan2`].
@@ -72,6 +73,25 @@ pub fn sin_cos_turns(k: f64) -> (f64, f64) {
     }
 }
 
+/// [`sin_cos_turns`] of four lanes, the same bits lane by lane.
+#[inline(always)]
+pub fn sin_cos_turns4(k: F4) -> (F4, F4) {
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    let shifted = k * 4.0 + SHIFT;
+    let q = shifted - SHIFT;
+    let x = (k - q * 0.25) * TAU;
+    let z = x * x;
+    let s = x + x * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0 + z * (1.0 / 362_880.0 + z * (-1.0 / 39_916_800.0 + z * (1.0 / 6_227_020_800.0 + z * (-1.0 / 1_307_674_368_000.0)))))));
+    let c = 1.0 - 0.5 * z
+        + z * z * (1.0 / 24.0 + z * (-1.0 / 720.0 + z * (1.0 / 40_320.0 + z * (-1.0 / 3_628_800.0 + z * (1.0 / 479_001_600.0 + z * (-1.0 / 87_178_291_200.0 + z * (1.0 / 20_922_789_888_000.0)))))));
+    // The quarter turn q mod 4 is in the low bits of `shifted`'s mantissa
+    // (the shift puts the integer q in units of the last place).
+    let bit = |b: u64| M4(shifted.0.map(|v| 0u64.wrapping_sub((v.to_bits() >> b) & 1)));
+    let (odd, half) = (bit(0), bit(1));
+    let (first, second) = (F4::select(odd, c, s), F4::select(odd, -s, c));
+    (F4::select(half, -first, first), F4::select(half, -second, second))
+}
+
 /// `x` rounded to an integer (ties to even) for `|x| < 2^51`, by the
 /// 1.5 * 2^52 shift: one add and one subtract, where `f64::round` is a libm
 /// call on baseline x86-64.
@@ -85,6 +105,24 @@ fn round_near(x: f64) -> f64 {
 mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn four_lanes_give_the_scalar_bits() {
+        let mut r = rand_pcg::Pcg64Mcg::seed_from_u64(11);
+        for i in 0..100_000 {
+            let k = F4(std::array::from_fn(|j| match (i + j) % 5 {
+                0 => r.random_range(-1.0..1.0),
+                1 => r.random_range(-1e6..1e6),
+                2 => (r.random_range(-400..400) as f64) * 0.125,
+                _ => r.random_range(0.0..0.6),
+            }));
+            let (s4, c4) = sin_cos_turns4(k);
+            for j in 0..4 {
+                let (s, c) = sin_cos_turns(k.0[j]);
+                assert_eq!((s4.0[j].to_bits(), c4.0[j].to_bits()), (s.to_bits(), c.to_bits()), "k = {}", k.0[j]);
+            }
+        }
+    }
 
     #[test]
     fn atan2_matches_the_library_to_a_few_ulp() {
