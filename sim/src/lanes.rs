@@ -14,6 +14,13 @@ use std::ops::{Add, Div, Mul, Neg, Sub};
 #[repr(C, align(32))]
 pub struct F4(pub [f64; 4]);
 
+/// `[f(0), f(1), f(2), f(3)]`, always inlined (`array::map` and
+/// `array::from_fn` need not be, which costs a call per use in SIMD code).
+#[inline(always)]
+pub fn lanes<T>(f: impl Fn(usize) -> T) -> [T; 4] {
+    [f(0), f(1), f(2), f(3)]
+}
+
 /// A lane mask: all ones (true) or all zeros (false) per lane, the form of
 /// SIMD compare results.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -107,6 +114,11 @@ impl M4 {
     #[inline(always)]
     pub fn any(self) -> bool {
         (self.0[0] | self.0[1] | self.0[2] | self.0[3]) != 0
+    }
+
+    #[inline(always)]
+    pub fn all(self) -> bool {
+        (self.0[0] & self.0[1] & self.0[2] & self.0[3]) == u64::MAX
     }
 
     #[inline(always)]

@@ -20,7 +20,7 @@ use crate::scene::Scene;
 use crate::sensor::{self, LightImage, Sensor};
 use crate::trajectory::{self, CameraPose};
 use crate::truth::frame_truth;
-use crate::lanes::{F4, M4, V4};
+use crate::lanes::{F4, M4, V4, lanes};
 use crate::sensor::trig;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -115,8 +115,8 @@ crate::simd_fn! {
             let dcam = V4::from_lanes([rays[lane_col(0)], rays[lane_col(1)], rays[lane_col(2)], rays[lane_col(3)]]);
             let d = dcam.rotated(&fr.rotm);
             let h = fr.geom.trace_among4(&tile_row[col / TILE_PX], fr.o, &d, NEAR_CLIP_M, f64::INFINITY);
-            let hit = M4(h.prim.map(|p| if p != Hits4::NONE { u64::MAX } else { 0 }));
-            let rho = F4(h.prim.map(|p| if p != Hits4::NONE { fr.geom.prims[p as usize].albedo } else { 0.0 }));
+            let hit = M4(lanes(|k| if h.prim[k] != Hits4::NONE { u64::MAX } else { 0 }));
+            let rho = F4(lanes(|k| if h.prim[k] != Hits4::NONE { fr.geom.prims[h.prim[k] as usize].albedo } else { 0.0 }));
             let minus_d = V4 { x: -d.x, y: -d.y, z: -d.z };
             let cos = h.normal.dot4(&minus_d).max(F4::splat(0.0));
             let a = rho * fr.i0 * cos / (h.t * h.t);
@@ -126,27 +126,33 @@ crate::simd_fn! {
             let sum = |v: F4| F4::select(hit, ((0.0 + v) + 0.0) * 1.0, zero);
             let (re, im, dc) = (sum(a * cosp), sum(a * -sin), sum(a));
             let nc = h.normal.rotated(&fr.invm);
-            let depth = h.t * dcam.z;
-            for k in 0..end - col {
-                let c = col + k;
-                out.re[c] = re.0[k];
-                out.im[c] = im.0[k];
-                out.dc[c] = dc.0[k];
-                if h.prim[k] == Hits4::NONE {
-                    (out.range[c], out.depth[c], out.label[c], out.range_direct[c]) = (0.0, 0.0, nothing, 0.0);
-                    for n in out.normal.iter_mut() {
-                        n[c] = 0.0;
-                    }
-                    continue;
+            // Truth: zero (label "nothing") where the ray hit nothing.
+            let range = F4::select(hit, h.t, zero);
+            let depth = F4::select(hit, h.t * dcam.z, zero);
+            let mut range_direct = range;
+            if (hit & h.t.ge(F4::splat(fr.ambiguity))).any() {
+                range_direct = range.map(|t| if t < fr.ambiguity { t } else { t.rem_euclid(fr.ambiguity) });
+            }
+            let label = lanes(|k| if h.prim[k] != Hits4::NONE { fr.labels[h.prim[k] as usize] } else { nothing });
+            let f32s = |v: F4| lanes(|k| v.0[k] as f32);
+            let normal = [f32s(F4::select(hit, nc.x, zero)), f32s(F4::select(hit, nc.y, zero)), f32s(F4::select(hit, nc.z, zero))];
+            let lanes64 = [(&mut *out.re, re), (&mut *out.im, im), (&mut *out.dc, dc)];
+            let [n0, n1, n2] = &mut out.normal;
+            let lanes32 = [(&mut *out.range, f32s(range)), (&mut *out.depth, f32s(depth)), (&mut *out.label, label), (&mut *out.range_direct, f32s(range_direct)), (&mut **n0, normal[0]), (&mut **n1, normal[1]), (&mut **n2, normal[2])];
+            if end - col == 4 {
+                for (o, v) in lanes64 {
+                    o[col..col + 4].copy_from_slice(&v.0);
                 }
-                let t = h.t.0[k];
-                out.range[c] = t as f32;
-                out.depth[c] = depth.0[k] as f32;
-                out.label[c] = fr.labels[h.prim[k] as usize];
-                out.range_direct[c] = (if t < fr.ambiguity { t } else { t.rem_euclid(fr.ambiguity) }) as f32;
-                out.normal[0][c] = nc.x.0[k] as f32;
-                out.normal[1][c] = nc.y.0[k] as f32;
-                out.normal[2][c] = nc.z.0[k] as f32;
+                for (o, v) in lanes32 {
+                    o[col..col + 4].copy_from_slice(&v);
+                }
+            } else {
+                for (o, v) in lanes64 {
+                    o[col..end].copy_from_slice(&v.0[..end - col]);
+                }
+                for (o, v) in lanes32 {
+                    o[col..end].copy_from_slice(&v[..end - col]);
+                }
             }
             col = end;
         }

@@ -15,7 +15,9 @@ use super::vignetting::cos_power_gains;
 use super::{LightImage, SensorConfig, SensorOutput, phase_of, range_of_phase};
 use rayon::prelude::*;
 use std::borrow::Cow;
-use std::f64::consts::{PI, SQRT_2};
+use std::f64::consts::{PI, SQRT_2, TAU};
+use super::trig;
+use crate::lanes::{F4, lanes};
 use std::sync::{Arc, Mutex};
 use tofpipe_core::camera::CameraModel;
 
@@ -180,7 +182,12 @@ impl Sensor {
                 start += len;
             }
         }
+        let exact = lights.len() == 1 && !self.cfg.tap_defects() && !write_taps;
         jobs.into_par_iter().for_each(|(start, r, a, i, c, f, mut t)| {
+            if exact {
+                exact_block(self, lights[0], start, &mut ExactOut { range: r, amplitude: a, intensity: i, confidence: c, flags: f });
+                return;
+            }
             for j in 0..r.len() {
                 let px = self.pixel(lights, start + j, seed, frame_index);
                 r[j] = px.range;
@@ -374,4 +381,117 @@ pub fn read_out(
     frame_index: u64,
 ) -> SensorOutput {
     cached(cfg, modulation_hz, camera).read_out(light, seed, frame_index)
+}
+
+/// Output slices of one block of [`exact_block`].
+struct ExactOut<'a> {
+    range: &'a mut [f32],
+    amplitude: &'a mut [f32],
+    intensity: &'a mut [f32],
+    confidence: &'a mut [f32],
+    flags: &'a mut [u8],
+}
+
+crate::simd_fn! {
+    /// The exact demodulation of [`Sensor::pixel`] (one light, no tap
+    /// defects, no taps written) for the pixels from `start`, four at a
+    /// time in SIMD lanes with the same arithmetic: the same bits.
+    fn exact_block(s: &Sensor, l: &LightImage, start: usize, out: &mut ExactOut) {
+        let cfg = &s.cfg;
+        let rt = cfg.radiometry.electrons_per_unit();
+        let m = cfg.radiometry.demodulation_contrast;
+        let e = cfg.radiometry.electrons_per_count;
+        let gains = s.psf.is_none();
+        let n = out.range.len();
+        let mut j0 = 0;
+        while j0 < n {
+            let count = (n - j0).min(4);
+            let base = start + j0;
+            // A short group repeats its last pixel.
+            let idx = |k: usize| base + k.min(count - 1);
+            let load = |v: &[f64]| match v.get(base..base + 4) {
+                Some(x) if count == 4 => F4([x[0], x[1], x[2], x[3]]),
+                _ => F4([v[idx(0)], v[idx(1)], v[idx(2)], v[idx(3)]]),
+            };
+            let (mut re0, mut im0, mut dc0) = (load(&l.re), load(&l.im), load(&l.dc));
+            if gains {
+                if let Some(g) = &s.own_gain {
+                    let g = load(g);
+                    (re0, im0, dc0) = (re0 * g, im0 * g, dc0 * g);
+                }
+                if let Some(a) = &s.ambient {
+                    dc0 = dc0 + load(a);
+                }
+            }
+            let (g, re, im) = match &s.fpn {
+                Some((gain, rot)) => {
+                    let (rc, rs) = (F4(lanes(|k| rot[idx(k)].0)), F4(lanes(|k| rot[idx(k)].1)));
+                    (load(gain), re0 * rc + im0 * rs, im0 * rc - re0 * rs)
+                }
+                None => (F4::splat(1.0), re0, im0),
+            };
+            let amp = (re * re + im * im).sqrt();
+            let a = rt * m * g * amp;
+            let b = rt * g * dc0;
+            let amp_counts = a / e;
+            let intensity = b / e;
+            let p = trig::atan2_4(-im, re);
+            let phi = F4::select(p.lt(F4::splat(0.0)), p + TAU, p);
+            let range = F4::select(a.gt(F4::splat(0.0)), crate::profile::C * phi / (2.0 * TAU * s.modulation_hz), F4::splat(0.0));
+            let f32s = |v: F4| lanes(|k| v.0[k] as f32);
+            let graded: [(u8, f32); 4] = lanes(|k| cfg.confidence.grade(amp_counts.0[k], false, 0.0));
+            let chans = [(&mut *out.amplitude, f32s(amp_counts)), (&mut *out.intensity, f32s(intensity)), (&mut *out.range, f32s(range)), (&mut *out.confidence, lanes(|k| graded[k].1))];
+            if count == 4 {
+                for (o, v) in chans {
+                    o[j0..j0 + 4].copy_from_slice(&v);
+                }
+                out.flags[j0..j0 + 4].copy_from_slice(&lanes(|k| graded[k].0));
+            } else {
+                for (o, v) in chans {
+                    o[j0..j0 + count].copy_from_slice(&v[..count]);
+                }
+                out.flags[j0..j0 + count].copy_from_slice(&lanes(|k| graded[k].0)[..count]);
+            }
+            j0 += count;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// The four-lane exact demodulation writes the bits of the per-pixel
+    /// code, with every image-space gain and the fixed pattern on, with and
+    /// without the PSF (which moves the gains before the pixel stage).
+    #[test]
+    fn exact_lanes_give_the_bits_of_the_per_pixel_code() {
+        for psf in ["true", "false"] {
+            let sets: Vec<String> = ["noise", "saturation", "quantization", "wiggling", "multipath"].iter().map(|d| format!("sensor.{d}.enabled=false")).chain([format!("sensor.psf.enabled={psf}"), "sensor.ambient.enabled=true".into()]).collect();
+            let profile = crate::profile::CameraProfile::load("sr3000", &sets).unwrap();
+            assert!(profile.sensor.fpn.enabled && profile.sensor.vignetting.enabled && !profile.sensor.tap_defects());
+            let camera = profile.camera();
+            let s = Sensor::new(&profile.sensor, profile.modulation_hz, &camera);
+            let mut l = LightImage::zeros(camera.width, camera.height);
+            let mut r = rand_pcg::Pcg64Mcg::seed_from_u64(5);
+            for p in 0..camera.len() {
+                if p % 13 != 0 {
+                    l.re[p] = r.random_range(-1.0..1.0) * 1e-3;
+                    l.im[p] = r.random_range(-1.0..1.0) * 1e-3;
+                    l.dc[p] = l.re[p].hypot(l.im[p]) * 1.5;
+                }
+            }
+            let out = s.read_out(&l, 1, 0);
+            let staged = s.staged(&l);
+            for p in 0..camera.len() {
+                let px = s.pixel(&[staged.as_ref()], p, 1, 0);
+                assert_eq!(
+                    (out.range[p].to_bits(), out.amplitude[p].to_bits(), out.intensity[p].to_bits(), out.confidence[p].to_bits(), out.flags[p]),
+                    (px.range.to_bits(), px.amplitude.to_bits(), px.intensity.to_bits(), px.confidence.to_bits(), px.flags),
+                    "psf {psf} pixel {p}"
+                );
+            }
+        }
+    }
 }

@@ -6,7 +6,7 @@
 //! fraction of libm's general routines, and give the same bits on every
 //! x86-64 or ARM CPU (libm picks FMA or non-FMA code by the CPU it runs on).
 
-use crate::lanes::{F4, M4};
+use crate::lanes::{F4, M4, lanes};
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI, TAU};
 
 /// `tan(pi / 8)`: the reduction point of [`atan2`].
@@ -73,6 +73,40 @@ pub fn sin_cos_turns(k: f64) -> (f64, f64) {
     }
 }
 
+/// [`atan2`] of four lanes, the same bits lane by lane.
+#[inline(always)]
+pub fn atan2_4(y: F4, x: F4) -> F4 {
+    let (ax, ay) = (x.abs(), y.abs());
+    let swap = ay.gt(ax);
+    let (num, den) = (F4::select(swap, ax, ay), F4::select(swap, ay, ax));
+    let t = num / den;
+    let big = t.gt(F4::splat(TAN_PI_8));
+    let u = F4::select(big, (t - 1.0) / (t + 1.0), t);
+    let off = F4::select(big, F4::splat(FRAC_PI_4), F4::splat(0.0));
+    let z = u * u;
+    let p = &ATAN_P;
+    let poly = p[0] + z * (p[1] + z * (p[2] + z * (p[3] + z * (p[4] + z * (p[5] + z * (p[6] + z * (p[7] + z * (p[8] + z * p[9]))))))));
+    let mut r = off + (u + u * z * poly);
+    r = F4::select(swap, FRAC_PI_2 - r, r);
+    r = F4::select(x.lt(F4::splat(0.0)), PI - r, r);
+    r = F4::select(y.lt(F4::splat(0.0)), -r, r);
+    // Zero or infinite (or NaN) lanes: the scalar function's special case.
+    let finite = den.gt(F4::splat(0.0)) & den.lt(F4::splat(f64::INFINITY));
+    if finite.all() {
+        return r;
+    }
+    atan2_special(r, y, x)
+}
+
+#[cold]
+#[inline(never)]
+fn atan2_special(mut r: F4, y: F4, x: F4) -> F4 {
+    for k in 0..4 {
+        r.0[k] = atan2(y.0[k], x.0[k]);
+    }
+    r
+}
+
 /// [`sin_cos_turns`] of four lanes, the same bits lane by lane.
 #[inline(always)]
 pub fn sin_cos_turns4(k: F4) -> (F4, F4) {
@@ -86,7 +120,7 @@ pub fn sin_cos_turns4(k: F4) -> (F4, F4) {
         + z * z * (1.0 / 24.0 + z * (-1.0 / 720.0 + z * (1.0 / 40_320.0 + z * (-1.0 / 3_628_800.0 + z * (1.0 / 479_001_600.0 + z * (-1.0 / 87_178_291_200.0 + z * (1.0 / 20_922_789_888_000.0)))))));
     // The quarter turn q mod 4 is in the low bits of `shifted`'s mantissa
     // (the shift puts the integer q in units of the last place).
-    let bit = |b: u64| M4(shifted.0.map(|v| 0u64.wrapping_sub((v.to_bits() >> b) & 1)));
+    let bit = |b: u64| M4(lanes(|k| 0u64.wrapping_sub((shifted.0[k].to_bits() >> b) & 1)));
     let (odd, half) = (bit(0), bit(1));
     let (first, second) = (F4::select(odd, c, s), F4::select(odd, -s, c));
     (F4::select(half, -first, first), F4::select(half, -second, second))
@@ -105,6 +139,25 @@ fn round_near(x: f64) -> f64 {
 mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn atan2_of_four_lanes_gives_the_scalar_bits() {
+        let mut r = rand_pcg::Pcg64Mcg::seed_from_u64(12);
+        for i in 0..100_000 {
+            let v = |r: &mut rand_pcg::Pcg64Mcg, j: usize| match (i + j) % 7 {
+                0 => 0.0,
+                1 => -0.0,
+                2 => f64::INFINITY,
+                _ => r.random_range(-1e3..1e3) * 10f64.powi(r.random_range(-6..6)),
+            };
+            let y = F4(std::array::from_fn(|j| v(&mut r, j)));
+            let x = F4(std::array::from_fn(|j| v(&mut r, j + 3)));
+            let a = atan2_4(y, x);
+            for j in 0..4 {
+                assert_eq!(a.0[j].to_bits(), atan2(y.0[j], x.0[j]).to_bits(), "atan2({}, {})", y.0[j], x.0[j]);
+            }
+        }
+    }
 
     #[test]
     fn four_lanes_give_the_scalar_bits() {
