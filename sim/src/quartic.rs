@@ -8,8 +8,13 @@
 //! reaches zero numerically, which is the measure-zero grazing case.
 
 /// Evaluates `p` (coefficients highest degree first) at `x` by Horner.
-fn eval(p: &[f64], x: f64) -> f64 {
-    p.iter().fold(0.0, |acc, &c| acc * x + c)
+#[inline(always)]
+fn eval<const N: usize>(p: &[f64; N], x: f64) -> f64 {
+    let mut acc = 0.0;
+    for &c in p {
+        acc = acc * x + c;
+    }
+    acc
 }
 
 /// Up to four roots, on the stack (the torus quartic's maximum).
@@ -40,7 +45,7 @@ impl Roots {
 /// The one root of monotone `p` on `[a, b]` given `p(a)` and `p(b)` of
 /// opposite signs: Newton's method from the chord's zero, kept inside the
 /// shrinking bracket by bisection.
-fn monotone_root(p: &[f64], dp: &[f64], mut a: f64, mut b: f64, mut fa: f64, fb: f64) -> f64 {
+fn monotone_root<const N: usize, const M: usize>(p: &[f64; N], dp: &[f64; M], mut a: f64, mut b: f64, mut fa: f64, fb: f64) -> f64 {
     // Start from the chord's zero (regula falsi), inside the bracket.
     let chord = a - fa * (b - a) / (fb - fa);
     let mut x = if chord > a && chord < b { chord } else { 0.5 * (a + b) };
@@ -56,7 +61,14 @@ fn monotone_root(p: &[f64], dp: &[f64], mut a: f64, mut b: f64, mut fa: f64, fb:
             b = x;
         }
         let d = eval(dp, x);
-        let newton = x - fx / d;
+        let step = fx / d;
+        // A Newton step at round-off size: x is the root to f64 precision
+        // (without this, noise in fx near the root can send the step
+        // outside the bracket and waste bisections).
+        if d != 0.0 && step.abs() <= 1e-15 * (1.0 + x.abs()) {
+            return x - step;
+        }
+        let newton = x - step;
         let next = if d != 0.0 && newton > a && newton < b { newton } else { 0.5 * (a + b) };
         if (next - x).abs() <= 1e-15 * (1.0 + x.abs()) || (b - a) <= 1e-15 * (1.0 + a.abs()) {
             return next;
@@ -88,43 +100,53 @@ pub fn for_each_root_in(p: &[f64], lo: f64, hi: f64, mut f: impl FnMut(f64) -> b
 
 fn roots_dyn(p: &[f64], lo: f64, hi: f64, f: &mut dyn FnMut(f64) -> bool) -> bool {
     let Some(first) = p.iter().position(|&c| c != 0.0) else { return false };
-    let p = &p[first..];
-    let deg = p.len() - 1;
-    match deg {
-        1 => {
-            let x = -p[1] / p[0];
-            return x >= lo && x <= hi && f(x);
+    match &p[first..] {
+        &[a, b] => {
+            let x = -b / a;
+            x >= lo && x <= hi && f(x)
         }
-        2 => {
-            // Closed form, in the numerically stable arrangement.
-            let (a, b, c) = (p[0], p[1], p[2]);
-            let disc = b * b - 4.0 * a * c;
-            if disc < 0.0 {
-                return false;
-            }
-            let q = -0.5 * (b + b.signum() * disc.sqrt());
-            let (mut x0, mut x1) = if q == 0.0 { (-0.5 * b / a, -0.5 * b / a) } else { (q / a, c / q) };
-            if x0 > x1 {
-                std::mem::swap(&mut x0, &mut x1);
-            }
-            if x0 >= lo && x0 <= hi && f(x0) {
-                return true;
-            }
-            return x1 > x0 && x1 >= lo && x1 <= hi && f(x1);
-        }
-        3 | 4 => {}
-        _ => return false,
+        &[a, b, c] => quadratic(a, b, c, lo, hi, f),
+        &[a, b, c, d] => cubic(&[a, b, c, d], lo, hi, f),
+        &[a, b, c, d, e] => quartic(&[a, b, c, d, e], lo, hi, f),
+        _ => false,
     }
-    let mut dp = [0.0; 4];
-    for (i, &c) in p[..deg].iter().enumerate() {
-        dp[i] = c * (deg - i) as f64;
+}
+
+/// The roots of `a x^2 + b x + c` (`a != 0`) in `[lo, hi]`, ascending, by
+/// the closed form in its numerically stable arrangement.
+fn quadratic(a: f64, b: f64, c: f64, lo: f64, hi: f64, f: &mut dyn FnMut(f64) -> bool) -> bool {
+    let disc = b * b - 4.0 * a * c;
+    if disc < 0.0 {
+        return false;
     }
-    let dp = &dp[..deg];
-    // The critical points cut [lo, hi] into pieces on which p is monotone.
+    let q = -0.5 * (b + b.signum() * disc.sqrt());
+    let (mut x0, mut x1) = if q == 0.0 { (-0.5 * b / a, -0.5 * b / a) } else { (q / a, c / q) };
+    if x0 > x1 {
+        std::mem::swap(&mut x0, &mut x1);
+    }
+    if x0 >= lo && x0 <= hi && f(x0) {
+        return true;
+    }
+    x1 > x0 && x1 >= lo && x1 <= hi && f(x1)
+}
+
+/// `p'` of `p` of degree `N - 1` (`M = N - 1` coefficients).
+#[inline(always)]
+fn derivative<const N: usize, const M: usize>(p: &[f64; N]) -> [f64; M] {
+    let mut dp = [0.0; M];
+    for (i, d) in dp.iter_mut().enumerate() {
+        *d = p[i] * (M - i) as f64;
+    }
+    dp
+}
+
+/// Up to 3 critical points in `(lo, hi)`, ascending, from `roots_of_dp`.
+#[inline(always)]
+fn cuts_of(lo: f64, hi: f64, roots_of_dp: impl FnOnce(&mut dyn FnMut(f64) -> bool)) -> ([f64; 6], usize) {
     let mut cuts = [0.0; 6];
     cuts[0] = lo;
     let mut nc = 1;
-    roots_dyn(dp, lo, hi, &mut |c| {
+    roots_of_dp(&mut |c| {
         if c > cuts[nc - 1] && c < hi {
             cuts[nc] = c;
             nc += 1;
@@ -132,10 +154,31 @@ fn roots_dyn(p: &[f64], lo: f64, hi: f64, f: &mut dyn FnMut(f64) -> bool) -> boo
         false
     });
     cuts[nc] = hi;
-    nc += 1;
+    (cuts, nc + 1)
+}
+
+fn cubic(p: &[f64; 4], lo: f64, hi: f64, f: &mut dyn FnMut(f64) -> bool) -> bool {
+    let dp: [f64; 3] = derivative(p);
+    let (cuts, n) = cuts_of(lo, hi, |g| {
+        quadratic(dp[0], dp[1], dp[2], lo, hi, g);
+    });
+    pieces(p, &dp, &cuts[..n], hi, f)
+}
+
+fn quartic(p: &[f64; 5], lo: f64, hi: f64, f: &mut dyn FnMut(f64) -> bool) -> bool {
+    let dp: [f64; 4] = derivative(p);
+    let (cuts, n) = cuts_of(lo, hi, |g| {
+        cubic(&dp, lo, hi, g);
+    });
+    pieces(p, &dp, &cuts[..n], hi, f)
+}
+
+/// The roots of `p` on the pieces between successive `cuts` (on each, `p`
+/// is monotone: one root at most), ascending.
+fn pieces<const N: usize, const M: usize>(p: &[f64; N], dp: &[f64; M], cuts: &[f64], hi: f64, f: &mut dyn FnMut(f64) -> bool) -> bool {
     let mut last: Option<f64> = None;
-    let mut fa = eval(p, lo);
-    for k in 0..nc - 1 {
+    let mut fa = eval(p, cuts[0]);
+    for k in 0..cuts.len() - 1 {
         let (a, b) = (cuts[k], cuts[k + 1]);
         let fb = eval(p, b);
         let r = if fa == 0.0 {
