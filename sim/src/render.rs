@@ -23,6 +23,7 @@ use crate::truth::frame_truth;
 use crate::lanes::{F4, M4, V4, lanes};
 use crate::sensor::trig;
 use glam::DVec3;
+use std::mem::MaybeUninit;
 use rayon::prelude::*;
 use tofpipe_core::camera::CameraModel;
 use tofpipe_core::dataset::FrameTruth;
@@ -85,15 +86,42 @@ struct DirectFrame<'a> {
 }
 
 /// One row of the light and truth images.
+/// One row of the light and truth images, unwritten: [`direct_row`]
+/// writes every element.
 struct RowOut<'a> {
-    re: &'a mut [f64],
-    im: &'a mut [f64],
-    dc: &'a mut [f64],
-    range: &'a mut [f32],
-    depth: &'a mut [f32],
-    label: &'a mut [f32],
-    range_direct: &'a mut [f32],
-    normal: [&'a mut [f32]; 3],
+    re: &'a mut [MaybeUninit<f64>],
+    im: &'a mut [MaybeUninit<f64>],
+    dc: &'a mut [MaybeUninit<f64>],
+    range: &'a mut [MaybeUninit<f32>],
+    depth: &'a mut [MaybeUninit<f32>],
+    label: &'a mut [MaybeUninit<f32>],
+    range_direct: &'a mut [MaybeUninit<f32>],
+    normal: [&'a mut [MaybeUninit<f32>]; 3],
+}
+
+/// Writes four lanes into four unwritten elements.
+#[inline(always)]
+fn write4<T: Copy>(o: &mut [MaybeUninit<T>], v: [T; 4]) {
+    let o: &mut [MaybeUninit<T>; 4] = o.try_into().expect("four elements");
+    *o = lanes(|k| MaybeUninit::new(v[k]));
+}
+
+/// `n` values not yet written; see [`assume_written`].
+fn unwritten<T>(n: usize) -> Vec<MaybeUninit<T>> {
+    let mut v = Vec::with_capacity(n);
+    v.resize_with(n, MaybeUninit::uninit);
+    v
+}
+
+/// The values of `v` once written.
+///
+/// # Safety
+/// Every element of `v` has been written.
+unsafe fn assume_written<T>(v: Vec<MaybeUninit<T>>) -> Vec<T> {
+    let mut v = std::mem::ManuallyDrop::new(v);
+    // SAFETY: `MaybeUninit<T>` has the layout of `T`; the caller guarantees
+    // that every element is initialised; the allocation is handed over whole.
+    unsafe { Vec::from_raw_parts(v.as_mut_ptr().cast::<T>(), v.len(), v.capacity()) }
 }
 
 crate::simd_fn! {
@@ -141,17 +169,21 @@ crate::simd_fn! {
             let lanes32 = [(&mut *out.range, f32s(range)), (&mut *out.depth, f32s(depth)), (&mut *out.label, label), (&mut *out.range_direct, f32s(range_direct)), (&mut **n0, normal[0]), (&mut **n1, normal[1]), (&mut **n2, normal[2])];
             if end - col == 4 {
                 for (o, v) in lanes64 {
-                    o[col..col + 4].copy_from_slice(&v.0);
+                    write4(&mut o[col..col + 4], v.0);
                 }
                 for (o, v) in lanes32 {
-                    o[col..col + 4].copy_from_slice(&v);
+                    write4(&mut o[col..col + 4], v);
                 }
             } else {
                 for (o, v) in lanes64 {
-                    o[col..end].copy_from_slice(&v.0[..end - col]);
+                    for (d, x) in o[col..end].iter_mut().zip(v.0) {
+                        d.write(x);
+                    }
                 }
                 for (o, v) in lanes32 {
-                    o[col..end].copy_from_slice(&v[..end - col]);
+                    for (d, x) in o[col..end].iter_mut().zip(v) {
+                        d.write(x);
+                    }
                 }
             }
             col = end;
@@ -369,18 +401,21 @@ impl Renderer {
             (Some(tiles), 1, None) if self.lanes => Some(DirectFrame { geom: &self.geom, tiles, tiles_x: self.tiles_x, rays: &self.rays, rotm, invm, o, labels: &labels, i0, modulation_hz: f, ambiguity }),
             _ => None,
         };
-        let mut light = LightImage::zeros(w, h);
-        let mut truth = TruthImages { range: vec![0.0; w * h], depth: vec![0.0; w * h], label: vec![0.0; w * h], range_direct: vec![0.0; w * h], normal: [vec![0.0; w * h], vec![0.0; w * h], vec![0.0; w * h]] };
-        let [nx, ny, nz] = &mut truth.normal;
-        light
-            .re
-            .par_chunks_mut(w)
-            .zip(light.im.par_chunks_mut(w))
-            .zip(light.dc.par_chunks_mut(w))
-            .zip(truth.range.par_chunks_mut(w))
-            .zip(truth.depth.par_chunks_mut(w))
-            .zip(truth.label.par_chunks_mut(w))
-            .zip(truth.range_direct.par_chunks_mut(w))
+        // Every element of these is written exactly once below (each row
+        // loop writes every column of every channel), so they start
+        // unwritten rather than zeroed: zeroing them cost 20 % of an ideal
+        // frame.
+        let n = w * h;
+        let (mut re_b, mut im_b, mut dc_b) = (unwritten::<f64>(n), unwritten::<f64>(n), unwritten::<f64>(n));
+        let mut t_b: [Vec<MaybeUninit<f32>>; 7] = std::array::from_fn(|_| unwritten(n));
+        let [t_range, t_depth, t_label, t_range_direct, nx, ny, nz] = &mut t_b;
+        re_b.par_chunks_mut(w)
+            .zip(im_b.par_chunks_mut(w))
+            .zip(dc_b.par_chunks_mut(w))
+            .zip(t_range.par_chunks_mut(w))
+            .zip(t_depth.par_chunks_mut(w))
+            .zip(t_label.par_chunks_mut(w))
+            .zip(t_range_direct.par_chunks_mut(w))
             .zip(nx.par_chunks_mut(w))
             .zip(ny.par_chunks_mut(w))
             .zip(nz.par_chunks_mut(w))
@@ -429,35 +464,35 @@ impl Renderer {
                         centres[p]
                     };
                     let inv_n = 1.0 / n2 as f64;
-                    re[col] = (direct[0] + indirect[0]) * inv_n;
-                    im[col] = (direct[1] + indirect[1]) * inv_n;
-                    dc[col] = (direct[2] + indirect[2]) * inv_n;
+                    re[col].write((direct[0] + indirect[0]) * inv_n);
+                    im[col].write((direct[1] + indirect[1]) * inv_n);
+                    dc[col].write((direct[2] + indirect[2]) * inv_n);
                     let (dre, dim) = (direct[0], direct[1]);
-                    trd[col] = match centre_hit {
+                    trd[col].write(match centre_hit {
                         // One ray: the direct phase is that of 2 t exactly.
                         Some(hit) if n2 == 1 => (if hit.t < ambiguity { hit.t } else { hit.t.rem_euclid(ambiguity) }) as f32,
                         _ if dre != 0.0 || dim != 0.0 => sensor::range_of_phase(sensor::phase_of(dre, dim), f) as f32,
                         _ => 0.0,
-                    };
+                    });
                     let dcam = self.centre_rays[p];
                     // With sub-pixel rays the truth is that of the pixel centre.
-                    match centre_hit {
-                        Some(hit) => {
-                            tr[col] = hit.t as f32;
-                            td[col] = (hit.t * dcam.z) as f32;
-                            tl[col] = labels[hit.prim];
-                            let nc = invm * hit.normal;
-                            tnx[col] = nc.x as f32;
-                            tny[col] = nc.y as f32;
-                            tnz[col] = nc.z as f32;
-                        }
-                        None => {
-                            tl[col] = Label::Nothing.code();
-                        }
-                    }
+                    let (range, depth, label, nc) = match centre_hit {
+                        Some(hit) => (hit.t as f32, (hit.t * dcam.z) as f32, labels[hit.prim], (invm * hit.normal).as_vec3()),
+                        None => (0.0, 0.0, Label::Nothing.code(), glam::Vec3::ZERO),
+                    };
+                    tr[col].write(range);
+                    td[col].write(depth);
+                    tl[col].write(label);
+                    tnx[col].write(nc.x);
+                    tny[col].write(nc.y);
+                    tnz[col].write(nc.z);
                 }
             });
-        (light, truth)
+        // SAFETY: the row loops above wrote every element (all columns of
+        // all rows, every channel, in both branches).
+        let [range, depth, label, range_direct, nx, ny, nz] = t_b.map(|v| unsafe { assume_written(v) });
+        let light = LightImage { width: w, height: h, re: unsafe { assume_written(re_b) }, im: unsafe { assume_written(im_b) }, dc: unsafe { assume_written(dc_b) } };
+        (light, TruthImages { range, depth, label, range_direct, normal: [nx, ny, nz] })
     }
 
     /// The camera's own light returned along ray `d` from `o` from its first hit
