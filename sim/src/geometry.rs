@@ -360,6 +360,11 @@ pub struct SceneGeometry {
 /// the round-off of a bound, far below any primitive's size.
 pub const CULL_PAD_M: f64 = 1e-6;
 
+/// Scenes with at most this many primitives trace single rays by testing
+/// every primitive: for so few, faster than walking the BVH (a straight
+/// pipe has two or three).
+pub const BRUTE_FORCE_MAX_PRIMS: usize = 4;
+
 /// Scenes with at most this many primitives trace bundles of primary rays by
 /// [`SceneGeometry::cull`] + [`SceneGeometry::trace_among`]; larger ones
 /// (tessellated meshes) through the BVH, whose cost grows with log N.
@@ -665,8 +670,13 @@ impl SceneGeometry {
     }
 
     /// Closest visible hit of the ray `o + t d` (unit `d`) with `t` in
-    /// `(tmin, tmax)`.
+    /// `(tmin, tmax)`. Scenes of at most [`BRUTE_FORCE_MAX_PRIMS`]
+    /// primitives test each one (the same hit, found faster than by a BVH
+    /// walk).
     pub fn trace(&self, o: DVec3, d: DVec3, tmin: f64, tmax: f64) -> Option<Hit> {
+        if self.prims.len() <= BRUTE_FORCE_MAX_PRIMS {
+            return self.trace_brute_force(o, d, tmin, tmax);
+        }
         let ray = Ray::new(Vec3A::from(o.as_vec3()), Vec3A::from(d.as_vec3()), (tmin as f32 - 1e-4).max(0.0), tmax.min(f32::MAX as f64) as f32);
         let mut hit = obvhs::ray::RayHit::none();
         let mut best: Option<Hit> = None;
@@ -683,6 +693,19 @@ impl SceneGeometry {
             }
         });
         best
+    }
+
+    /// Whether the ray `o + t d` (unit `d`) meets any visible surface with
+    /// `t` in `(tmin, tmax)`: `trace(..).is_none()` negated, stopping at the
+    /// first surface found (shadow rays).
+    pub fn occluded(&self, o: DVec3, d: DVec3, tmin: f64, tmax: f64) -> bool {
+        if self.prims.len() <= BRUTE_FORCE_MAX_PRIMS {
+            return (0..self.prims.len()).any(|id| self.visible_hit(id, o, d, tmin, tmax).is_some());
+        }
+        let ray = Ray::new(Vec3A::from(o.as_vec3()), Vec3A::from(d.as_vec3()), (tmin as f32 - 1e-4).max(0.0), tmax.min(f32::MAX as f64) as f32);
+        // obvhs stops at the first primitive whose test returns a t below
+        // its tmax; ours only says hit (0) or not (infinity).
+        !self.bvh.ray_traverse_miss(ray, |_, id| if self.visible_hit(id, o, d, tmin, tmax).is_some() { 0.0 } else { f32::INFINITY })
     }
 
     /// The same as [`SceneGeometry::trace`] without the BVH: every primitive

@@ -29,6 +29,7 @@
 use crate::geometry::SceneGeometry;
 use glam::DVec3;
 use rand::Rng;
+use crate::sensor::trig;
 use std::f64::consts::TAU;
 
 /// Offset of secondary ray origins along the ray (m): far below any range a
@@ -62,8 +63,7 @@ pub fn pixel_rng(seed: u64, frame: u64, pixel: u64) -> rand_pcg::Pcg64Mcg {
 /// Cosine-weighted direction about unit normal `n` from two uniforms.
 fn cosine_dir(n: DVec3, u1: f64, u2: f64) -> DVec3 {
     let r = u1.sqrt();
-    let phi = TAU * u2;
-    let (s, c) = phi.sin_cos();
+    let (s, c) = trig::sin_cos_turns(u2);
     let t = n.any_orthonormal_vector();
     let b = n.cross(t);
     (t * (r * c) + b * (r * s) + n * (1.0 - u1).max(0.0).sqrt()).normalize()
@@ -73,7 +73,7 @@ fn cosine_dir(n: DVec3, u1: f64, u2: f64) -> DVec3 {
 fn sphere_dir(u1: f64, u2: f64) -> DVec3 {
     let z = 1.0 - 2.0 * u1;
     let r = (1.0 - z * z).max(0.0).sqrt();
-    let (s, c) = (TAU * u2).sin_cos();
+    let (s, c) = trig::sin_cos_turns(u2);
     DVec3::new(r * c, r * s, z)
 }
 
@@ -102,12 +102,11 @@ pub fn indirect_pixel(geom: &SceneGeometry, cam: DVec3, x1: DVec3, n1: DVec3, rh
     let s = p.samples as usize;
     let grid = (s as f64).sqrt().round() as usize;
     let (gx, gy) = if grid * grid == s { (grid, grid) } else { (s, 1) };
-    let k_phase = TAU * p.modulation_hz / crate::profile::C;
     let (mut re, mut im, mut dc) = (0.0, 0.0, 0.0);
     let mut add = |a: f64, length: f64| {
-        let phi = k_phase * length;
-        re += a * phi.cos();
-        im -= a * phi.sin();
+        let (c, s) = crate::sensor::phasor_of_path(length, p.modulation_hz);
+        re += a * c;
+        im += a * s;
         dc += a;
     };
     // Area pdfs of the two strategies for a point x2 with normal n2 facing
@@ -143,7 +142,7 @@ pub fn indirect_pixel(geom: &SceneGeometry, cam: DVec3, x1: DVec3, n1: DVec3, rh
         {
             let to = x1 - h.point;
             let dist = to.length();
-            if geom.trace(h.point, to / dist, SECONDARY_TMIN_M, dist * (1.0 - 1e-9)).is_none() {
+            if !geom.occluded(h.point, to / dist, SECONDARY_TMIN_M, dist * (1.0 - 1e-9)) {
                 let rho2 = geom.prims[h.prim].albedo;
                 add(rho2 * f / (pb + pe), d1 + len);
             }
@@ -169,7 +168,7 @@ pub fn indirect_pixel(geom: &SceneGeometry, cam: DVec3, x1: DVec3, n1: DVec3, rh
             let dist = to_cam.length();
             let w = to_cam / dist;
             let cos_e = n.dot(w);
-            if cos_e > 0.0 && geom.trace(x, w, SECONDARY_TMIN_M, dist * (1.0 - 1e-9)).is_none() {
+            if cos_e > 0.0 && !geom.occluded(x, w, SECONDARY_TMIN_M, dist * (1.0 - 1e-9)) {
                 let a = throughput * p.i0 * cos_e / (dist * dist);
                 let weight = if bounce == 0 {
                     match pdfs(x, n) {

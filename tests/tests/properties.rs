@@ -87,7 +87,7 @@ fn bvh_agrees_with_brute_force_on_the_network() {
 /// hit as testing every primitive: random bundles of 8 x 8 rays, up to
 /// 6 degrees across, from every 10th pose of the network, T-junction and
 /// obstacle scenes. Four rays traced together in SIMD lanes give the same
-/// bits as one at a time.
+/// bits as one at a time; the shadow-ray query `occluded` agrees.
 #[test]
 fn culled_bundles_agree_with_brute_force() {
     use tofpipe_sim::geometry::RayPyramid;
@@ -124,6 +124,12 @@ fn culled_bundles_agree_with_brute_force() {
                 for d in &rays {
                     let a = r.geom.trace_among(&cands, pose.position, *d, 1e-6, f64::INFINITY);
                     let b = r.geom.trace_brute_force(pose.position, *d, 1e-6, f64::INFINITY);
+                    // The shadow-ray query agrees: something in the way over
+                    // the whole ray, nothing before the closest hit.
+                    assert_eq!(r.geom.occluded(pose.position, *d, 1e-6, f64::INFINITY), b.is_some(), "{scene} pose {k} dir {d}: occluded");
+                    if let Some(b) = b {
+                        assert!(!r.geom.occluded(pose.position, *d, 1e-6, b.t * (1.0 - 1e-9)), "{scene} pose {k} dir {d}: occluded before the hit");
+                    }
                     match (a, b) {
                         (Some(a), Some(b)) => {
                             // Exact: the same primitive tests in another order.
