@@ -600,7 +600,8 @@ impl Navigator {
                 let top = hb + band as f32;
                 let (mut s, mut c) = (0.0f64, 0.0f64);
                 for &i in &self.blob_pixels {
-                    if !(self.h_model[i] <= top) {
+                    // (NaN: no model height, skipped too)
+                    if self.h_model[i].is_nan() || self.h_model[i] > top {
                         continue;
                     }
                     let Some(t) = model.ray_intersection(self.rays[i]) else { continue };

@@ -100,14 +100,14 @@ pub fn for_each_root_in(p: &[f64], lo: f64, hi: f64, mut f: impl FnMut(f64) -> b
 
 fn roots_dyn(p: &[f64], lo: f64, hi: f64, f: &mut dyn FnMut(f64) -> bool) -> bool {
     let Some(first) = p.iter().position(|&c| c != 0.0) else { return false };
-    match &p[first..] {
-        &[a, b] => {
+    match p[first..] {
+        [a, b] => {
             let x = -b / a;
             x >= lo && x <= hi && f(x)
         }
-        &[a, b, c] => quadratic(a, b, c, lo, hi, f),
-        &[a, b, c, d] => cubic(&[a, b, c, d], lo, hi, f),
-        &[a, b, c, d, e] => quartic(&[a, b, c, d, e], lo, hi, f),
+        [a, b, c] => quadratic(a, b, c, lo, hi, f),
+        [a, b, c, d] => cubic(&[a, b, c, d], lo, hi, f),
+        [a, b, c, d, e] => quartic(&[a, b, c, d, e], lo, hi, f),
         _ => false,
     }
 }
