@@ -354,6 +354,9 @@ pub struct SceneGeometry {
     /// World-space bounds of each primitive (BVH order), padded by
     /// [`CULL_PAD_M`], for [`SceneGeometry::cull`].
     bounds: Vec<(DVec3, DVec3)>,
+    /// Every primitive as a candidate with lower bound 0 (for
+    /// [`SceneGeometry::trace4`] on small scenes).
+    all: Vec<(f64, u32)>,
 }
 
 /// Padding of the bounds that [`SceneGeometry::cull`] tests (m): far above
@@ -504,7 +507,8 @@ impl SceneGeometry {
         let mut slots: Vec<Option<Primitive>> = prims.into_iter().map(Some).collect();
         let prims: Vec<Primitive> = order.iter().map(|&old| slots[old].take().expect("BVH order is a permutation")).collect();
         let bounds = prims.iter().map(|p| p.bounds()).map(|(lo, hi)| (lo - CULL_PAD_M, hi + CULL_PAD_M)).collect();
-        SceneGeometry { prims, bvh, bounds }
+        let all = (0..prims.len() as u32).map(|i| (0.0, i)).collect();
+        SceneGeometry { prims, bvh, bounds, all }
     }
 
     /// The closest visible hit of the ray on primitive `id` in
@@ -574,8 +578,8 @@ impl SceneGeometry {
     /// arithmetic; the other shapes, and surfaces that other pipes clip,
     /// lane by lane by the scalar code.
     #[inline(always)]
-    pub fn trace_among4(&self, cands: &[(f64, u32)], o: DVec3, d: &V4, tmin: f64, tmax: f64) -> Hits4 {
-        let mut best = Hits4 { t: F4::splat(tmax), prim: [Hits4::NONE; 4], point: V4::splat(DVec3::ZERO), normal: V4::splat(DVec3::ZERO) };
+    pub fn trace_among4(&self, cands: &[(f64, u32)], o: DVec3, d: &V4, tmin: f64, tmax: F4) -> Hits4 {
+        let mut best = Hits4 { t: tmax, prim: [Hits4::NONE; 4], point: V4::splat(DVec3::ZERO), normal: V4::splat(DVec3::ZERO) };
         let tmin4 = F4::splat(tmin);
         let zero = F4::splat(0.0);
         for &(lower, id) in cands {
@@ -667,6 +671,34 @@ impl SceneGeometry {
             }
         }
         best
+    }
+
+    /// Four rays from `o`, each with its own `tmax`: [`Self::trace`] lane by
+    /// lane (the same hits). Scenes of at most [`BRUTE_FORCE_MAX_PRIMS`]
+    /// primitives are traced in SIMD lanes ([`Self::trace_among4`] over
+    /// every primitive); larger ones ray by ray through the BVH.
+    #[inline(always)]
+    pub fn trace4(&self, o: DVec3, d: &V4, tmin: f64, tmax: F4) -> Hits4 {
+        if self.prims.len() <= BRUTE_FORCE_MAX_PRIMS {
+            return self.trace_among4(&self.all, o, d, tmin, tmax);
+        }
+        let mut h = Hits4 { t: tmax, prim: [Hits4::NONE; 4], point: V4::splat(DVec3::ZERO), normal: V4::splat(DVec3::ZERO) };
+        for k in 0..4 {
+            if let Some(hit) = self.trace(o, d.lane(k), tmin, tmax.0[k]) {
+                h.set_lane(k, hit);
+            }
+        }
+        h
+    }
+
+    /// [`Self::occluded`] of four rays from `o`, each with its own `tmax`.
+    #[inline(always)]
+    pub fn occluded4(&self, o: DVec3, d: &V4, tmin: f64, tmax: F4) -> [bool; 4] {
+        if self.prims.len() <= BRUTE_FORCE_MAX_PRIMS {
+            let h = self.trace_among4(&self.all, o, d, tmin, tmax);
+            return crate::lanes::lanes(|k| h.prim[k] != Hits4::NONE);
+        }
+        crate::lanes::lanes(|k| self.occluded(o, d.lane(k), tmin, tmax.0[k]))
     }
 
     /// Closest visible hit of the ray `o + t d` (unit `d`) with `t` in

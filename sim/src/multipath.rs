@@ -29,6 +29,7 @@
 use crate::geometry::SceneGeometry;
 use glam::DVec3;
 use rand::Rng;
+use crate::lanes::{F4, V4, lanes};
 use crate::sensor::trig;
 use std::f64::consts::TAU;
 
@@ -129,58 +130,97 @@ pub fn indirect_pixel(geom: &SceneGeometry, cam: DVec3, x1: DVec3, n1: DVec3, rh
         let f = rho1 / std::f64::consts::PI * p.i0 * cos_e / (d2 * d2) * cos1 * cos2 / s2;
         Some((pb, pe, f, sd + d2))
     };
-    for j in 0..s {
-        let (sx, sy) = (j % gx, j / gx);
-        let u1 = (sx as f64 + rng.random::<f64>()) / gx as f64;
-        let u2 = (sy as f64 + rng.random::<f64>()) / gy as f64;
+    // Four samples at a time: their rays share an origin (the emitter
+    // rays and the shadow rays towards the emitter start at the camera,
+    // the BSDF rays and the emitter-sample shadow rays at x1), so they
+    // are traced together ([`SceneGeometry::trace4`]). Shadow rays run from
+    // the shared end towards the sampled point, stopping just short of it.
+    let inf = F4::splat(f64::INFINITY);
+    let mut j0 = 0;
+    while j0 < s {
+        let count = (s - j0).min(4);
+        let (mut u, mut v) = ([(0.0, 0.0); 4], [(0.0, 0.0); 4]);
+        for k in 0..4 {
+            // Short groups repeat their first sample's strata in unused lanes.
+            let j = j0 + if k < count { k } else { 0 };
+            let (sx, sy) = (j % gx, j / gx);
+            if k < count {
+                u[k] = ((sx as f64 + rng.random::<f64>()) / gx as f64, (sy as f64 + rng.random::<f64>()) / gy as f64);
+                v[k] = ((sx as f64 + rng.random::<f64>()) / gx as f64, (sy as f64 + rng.random::<f64>()) / gy as f64);
+            } else {
+                (u[k], v[k]) = (u[0], v[0]);
+            }
+        }
         // Emitter sampling of the one-bounce term.
-        let v1 = (sx as f64 + rng.random::<f64>()) / gx as f64;
-        let v2 = (sy as f64 + rng.random::<f64>()) / gy as f64;
-        let we = sphere_dir(v1, v2);
-        if let Some(h) = geom.trace(cam, we, SECONDARY_TMIN_M, f64::INFINITY)
-            && let Some((pb, pe, f, len)) = pdfs(h.point, h.normal)
-        {
-            let to = x1 - h.point;
-            let dist = to.length();
-            if !geom.occluded(h.point, to / dist, SECONDARY_TMIN_M, dist * (1.0 - 1e-9)) {
-                let rho2 = geom.prims[h.prim].albedo;
-                add(rho2 * f / (pb + pe), d1 + len);
+        let we = V4::from_lanes(lanes(|k| sphere_dir(v[k].0, v[k].1)));
+        let he = geom.trace4(cam, &we, SECONDARY_TMIN_M, inf);
+        let mut found = [None; 4];
+        let (mut to_x2, mut reach) = ([n1; 4], F4::splat(0.0));
+        for k in 0..count {
+            let Some(h) = he.lane(k) else { continue };
+            let Some(q) = pdfs(h.point, h.normal) else { continue };
+            let v = h.point - x1;
+            let dist = v.length();
+            (to_x2[k], reach.0[k]) = (v / dist, dist * (1.0 - 1e-9));
+            found[k] = Some((h, q));
+        }
+        let blocked = geom.occluded4(x1, &V4::from_lanes(to_x2), SECONDARY_TMIN_M, reach);
+        for k in 0..count {
+            if let Some((h, (pb, pe, f, len))) = found[k]
+                && !blocked[k]
+            {
+                add(geom.prims[h.prim].albedo * f / (pb + pe), d1 + len);
             }
         }
-        // BSDF sampling: the one-bounce term (MIS-weighted) and deeper
-        // bounces (next-event estimation at x3, x4, ...).
-        let mut x = x1;
-        let mut n = n1;
-        let mut throughput = rho1;
-        let mut length = d1;
-        let mut dir = cosine_dir(n, u1, u2);
-        for bounce in 0..p.bounces {
-            if bounce > 0 {
-                dir = cosine_dir(n, rng.random(), rng.random());
-            }
-            let Some(hit) = geom.trace(x, dir, SECONDARY_TMIN_M, f64::INFINITY) else { break };
-            let rho = geom.prims[hit.prim].albedo;
-            throughput *= rho;
-            length += hit.t;
-            x = hit.point;
-            n = hit.normal;
-            let to_cam = cam - x;
+        // BSDF sampling: the one-bounce term (MIS-weighted) by next-event
+        // estimation at x2, then deeper bounces.
+        let wb = V4::from_lanes(lanes(|k| cosine_dir(n1, u[k].0, u[k].1)));
+        let hb = geom.trace4(x1, &wb, SECONDARY_TMIN_M, inf);
+        let (mut from_cam, mut reach) = ([n1; 4], F4::splat(0.0));
+        let mut lit = [None; 4];
+        for k in 0..count {
+            let Some(h) = hb.lane(k) else { continue };
+            let to_cam = cam - h.point;
             let dist = to_cam.length();
-            let w = to_cam / dist;
-            let cos_e = n.dot(w);
-            if cos_e > 0.0 && !geom.occluded(x, w, SECONDARY_TMIN_M, dist * (1.0 - 1e-9)) {
-                let a = throughput * p.i0 * cos_e / (dist * dist);
-                let weight = if bounce == 0 {
-                    match pdfs(x, n) {
-                        Some((pb, pe, _, _)) => pb / (pb + pe),
-                        None => 0.0,
-                    }
-                } else {
-                    1.0
-                };
-                add(a * weight, length + dist);
+            let cos_e = h.normal.dot(to_cam / dist);
+            if cos_e > 0.0 {
+                (from_cam[k], reach.0[k]) = (-to_cam / dist, dist * (1.0 - 1e-9));
+                lit[k] = Some((cos_e, dist));
             }
         }
+        let blocked = geom.occluded4(cam, &V4::from_lanes(from_cam), SECONDARY_TMIN_M, reach);
+        for k in 0..count {
+            let Some(h) = hb.lane(k) else { continue };
+            let throughput = rho1 * geom.prims[h.prim].albedo;
+            let length = d1 + h.t;
+            if let Some((cos_e, dist)) = lit[k]
+                && !blocked[k]
+            {
+                let weight = match pdfs(h.point, h.normal) {
+                    Some((pb, pe, _, _)) => pb / (pb + pe),
+                    None => 0.0,
+                };
+                add(throughput * p.i0 * cos_e / (dist * dist) * weight, length + dist);
+            }
+            // Deeper bounces, one path at a time, next-event estimation at
+            // each further vertex.
+            let (mut x, mut n, mut throughput, mut length) = (h.point, h.normal, throughput, length);
+            for _ in 1..p.bounces {
+                let dir = cosine_dir(n, rng.random(), rng.random());
+                let Some(hit) = geom.trace(x, dir, SECONDARY_TMIN_M, f64::INFINITY) else { break };
+                throughput *= geom.prims[hit.prim].albedo;
+                length += hit.t;
+                (x, n) = (hit.point, hit.normal);
+                let to_cam = cam - x;
+                let dist = to_cam.length();
+                let w = to_cam / dist;
+                let cos_e = n.dot(w);
+                if cos_e > 0.0 && !geom.occluded(x, w, SECONDARY_TMIN_M, dist * (1.0 - 1e-9)) {
+                    add(throughput * p.i0 * cos_e / (dist * dist), length + dist);
+                }
+            }
+        }
+        j0 += count;
     }
     let inv = 1.0 / s as f64;
     (re * inv, im * inv, dc * inv)

@@ -57,7 +57,7 @@ crate::simd_fn! {
             let cands = &tile_row[col / TILE_PX];
             if lanes && col + 4 <= w && col / TILE_PX == (col + 3) / TILE_PX {
                 let d = V4::from_lanes([rays[col], rays[col + 1], rays[col + 2], rays[col + 3]]).rotated(rotm);
-                let hits = geom.trace_among4(cands, o, &d, NEAR_CLIP_M, f64::INFINITY);
+                let hits = geom.trace_among4(cands, o, &d, NEAR_CLIP_M, F4::splat(f64::INFINITY));
                 out.extend((0..4).map(|k| hits.lane(k)));
                 col += 4;
             } else {
@@ -142,7 +142,7 @@ crate::simd_fn! {
             let lane_col = |k: usize| (col + k).min(end - 1);
             let dcam = V4::from_lanes([rays[lane_col(0)], rays[lane_col(1)], rays[lane_col(2)], rays[lane_col(3)]]);
             let d = dcam.rotated(&fr.rotm);
-            let h = fr.geom.trace_among4(&tile_row[col / TILE_PX], fr.o, &d, NEAR_CLIP_M, f64::INFINITY);
+            let h = fr.geom.trace_among4(&tile_row[col / TILE_PX], fr.o, &d, NEAR_CLIP_M, F4::splat(f64::INFINITY));
             let hit = M4(lanes(|k| if h.prim[k] != Hits4::NONE { u64::MAX } else { 0 }));
             let rho = F4(lanes(|k| if h.prim[k] != Hits4::NONE { fr.geom.prims[h.prim[k] as usize].albedo } else { 0.0 }));
             let minus_d = V4 { x: -d.x, y: -d.y, z: -d.z };

@@ -112,7 +112,7 @@ fn culled_bundles_agree_with_brute_force() {
                 // Four rays at a time in SIMD lanes: the same bits as one
                 // at a time (hit point and normal included).
                 for q in rays.chunks(4) {
-                    let lanes = r.geom.trace_among4(&cands, pose.position, &V4::from_lanes([q[0], q[1], q[2], q[3]]), 1e-6, f64::INFINITY);
+                    let lanes = r.geom.trace_among4(&cands, pose.position, &V4::from_lanes([q[0], q[1], q[2], q[3]]), 1e-6, tofpipe_sim::lanes::F4::splat(f64::INFINITY));
                     for (k, d) in q.iter().enumerate() {
                         let l = lanes.lane(k);
                         let s = r.geom.trace_among(&cands, pose.position, *d, 1e-6, f64::INFINITY);
