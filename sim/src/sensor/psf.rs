@@ -251,15 +251,15 @@ impl Fft2 {
         }
     }
 
-    /// A buffer of `len` elements with arbitrary contents.
+    /// A buffer of `len` elements with arbitrary contents (every caller
+    /// overwrites all of it). Only a pooled buffer of exactly that length
+    /// is reused, so a warm frame fills nothing twice.
     fn take(&self, len: usize) -> Vec<Cx> {
         let mut pool = self.pool.lock().unwrap_or_else(|e| e.into_inner());
-        let mut v = match pool.iter().position(|b| b.capacity() >= len) {
+        match pool.iter().position(|b| b.len() == len) {
             Some(i) => pool.swap_remove(i),
-            None => Vec::with_capacity(len),
-        };
-        v.resize(len, Cx::default());
-        v
+            None => vec![Cx::default(); len],
+        }
     }
 
     /// Returns a buffer to the pool.
