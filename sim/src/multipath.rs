@@ -21,10 +21,17 @@
 //! emitter sampling) combined by multiple importance sampling, see
 //! [`indirect_pixel`]. Both are stratified over each pixel's `S` samples on
 //! a `sqrt(S) x sqrt(S)` grid (or `S` strata in one dimension when S is not
-//! a square) and jittered; later bounces use independent uniforms. Every draw comes from a PCG stream seeded by (seed, frame,
-//! pixel), so the same seed gives the same bytes. The estimate is unbiased;
-//! its standard deviation falls as `1 / sqrt(S)` (measured figures in the
-//! README).
+//! a square) and jittered; later bounces use independent uniforms. Every
+//! draw comes from a PCG stream seeded by (seed, frame, pixel), so the same
+//! seed gives the same bytes. The estimate is unbiased; its standard
+//! deviation falls as `1 / sqrt(S)` for most pixels (measured figures in
+//! the README).
+//!
+//! Speed: a pixel's samples are traced four at a time. Their emitter rays
+//! and the shadow rays of their BSDF vertices start at the camera, their
+//! BSDF rays and the shadow rays of their emitter vertices at `x1` (a
+//! shadow ray runs from the shared end towards the sampled point and stops
+//! just short of it), so [`SceneGeometry::trace4`] takes them together.
 
 use crate::geometry::SceneGeometry;
 use glam::DVec3;
