@@ -90,6 +90,12 @@ impl Hits4 {
     /// `prim` of a lane without a hit.
     pub const NONE: u32 = u32::MAX;
 
+    /// No hit in any lane, the search limits `tmax`.
+    #[inline(always)]
+    fn none(tmax: F4) -> Hits4 {
+        Hits4 { t: tmax, prim: [Hits4::NONE; 4], point: V4::splat(DVec3::ZERO), normal: V4::splat(DVec3::ZERO) }
+    }
+
     #[inline(always)]
     fn set(&mut self, m: crate::lanes::M4, t: F4, id: u32, point: V4, normal: V4) {
         self.t = F4::select(m, t, self.t);
@@ -579,7 +585,7 @@ impl SceneGeometry {
     /// lane by lane by the scalar code.
     #[inline(always)]
     pub fn trace_among4(&self, cands: &[(f64, u32)], o: DVec3, d: &V4, tmin: f64, tmax: F4) -> Hits4 {
-        let mut best = Hits4 { t: tmax, prim: [Hits4::NONE; 4], point: V4::splat(DVec3::ZERO), normal: V4::splat(DVec3::ZERO) };
+        let mut best = Hits4::none(tmax);
         let tmin4 = F4::splat(tmin);
         let zero = F4::splat(0.0);
         for &(lower, id) in cands {
@@ -682,7 +688,7 @@ impl SceneGeometry {
         if self.prims.len() <= BRUTE_FORCE_MAX_PRIMS {
             return self.trace_among4(&self.all, o, d, tmin, tmax);
         }
-        let mut h = Hits4 { t: tmax, prim: [Hits4::NONE; 4], point: V4::splat(DVec3::ZERO), normal: V4::splat(DVec3::ZERO) };
+        let mut h = Hits4::none(tmax);
         for k in 0..4 {
             if let Some(hit) = self.trace(o, d.lane(k), tmin, tmax.0[k]) {
                 h.set_lane(k, hit);
