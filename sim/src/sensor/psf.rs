@@ -142,34 +142,67 @@ pub enum Shape {
 pub struct Kernel {
     pub shape: Shape,
     pub width_px: f64,
-    /// Gaussian: 1 / (sum over n of exp(-n^2 / (2 s^2))), per axis.
+    /// Gaussian: 1 / (sum over |n| <= radius of exp(-n^2 / (2 s^2))), per axis.
     norm1: f64,
 }
 
+/// The Gaussian lobe is truncated to the square `|dx|, |dy| <=
+/// ceil(GAUSSIAN_RADIUS_SIGMAS s)`; the mass it leaves out, 6e-7 of the
+/// lobe, is given back by normalising over the square.
+pub const GAUSSIAN_RADIUS_SIGMAS: f64 = 5.0;
+
 impl Kernel {
     pub fn new(shape: Shape, width_px: f64) -> Kernel {
-        let norm1 = match shape {
+        let mut k = Kernel { shape, width_px, norm1: 1.0 };
+        k.norm1 = match shape {
             Shape::Gaussian => {
-                let n = (12.0 * width_px).ceil() as i64 + 2;
+                let n = k.radius() as i64;
                 1.0 / (-n..=n).map(|i| (-(i * i) as f64 / (2.0 * width_px * width_px)).exp()).sum::<f64>()
             }
             Shape::Tail => 1.0 / (2.0 * PI * width_px * width_px),
         };
-        Kernel { shape, width_px, norm1 }
+        k
+    }
+
+    /// Gaussian: the truncation radius (pixels); tail: unbounded.
+    pub fn radius(&self) -> usize {
+        match self.shape {
+            Shape::Gaussian => (GAUSSIAN_RADIUS_SIGMAS * self.width_px).ceil() as usize,
+            Shape::Tail => usize::MAX,
+        }
+    }
+
+    /// Gaussian: the normalised one-axis factor at offset `n` (the 2-D
+    /// kernel is its product over the axes).
+    #[inline]
+    pub fn axis(&self, n: i64) -> f64 {
+        if n.unsigned_abs() as usize > self.radius() {
+            return 0.0;
+        }
+        (-(n * n) as f64 / (2.0 * self.width_px * self.width_px)).exp() * self.norm1
+    }
+
+    /// The Laplacian of the continuous kernel at `(dx, dy)`. Tail:
+    /// `K0 (9 u - 6) (1 + u)^(-7/2) / s^2` with `u = r^2 / s^2`.
+    pub fn laplacian(&self, dx: i64, dy: i64) -> f64 {
+        let s2 = self.width_px * self.width_px;
+        let r2 = (dx * dx + dy * dy) as f64;
+        match self.shape {
+            Shape::Gaussian => self.value(dx, dy) * (r2 / s2 - 2.0) / s2,
+            Shape::Tail => {
+                let u = r2 / s2;
+                self.norm1 * (9.0 * u - 6.0) * (1.0 + u).powf(-3.5) / s2
+            }
+        }
     }
 
     /// Fraction of a pixel's scattered light that lands at offset `(dx, dy)`.
     #[inline]
     pub fn value(&self, dx: i64, dy: i64) -> f64 {
-        let s2 = self.width_px * self.width_px;
         match self.shape {
-            Shape::Gaussian => {
-                let gx = (-(dx * dx) as f64 / (2.0 * s2)).exp();
-                let gy = (-(dy * dy) as f64 / (2.0 * s2)).exp();
-                gx * gy * self.norm1 * self.norm1
-            }
+            Shape::Gaussian => self.axis(dx) * self.axis(dy),
             Shape::Tail => {
-                let q = 1.0 + (dx * dx + dy * dy) as f64 / s2;
+                let q = 1.0 + (dx * dx + dy * dy) as f64 / (self.width_px * self.width_px);
                 self.norm1 / (q * q.sqrt())
             }
         }
@@ -312,15 +345,10 @@ impl Fft2 {
         b
     }
 
-    /// Inverse transform of a transposed spectrum: the first `h` rows of
-    /// the padded image, `h x wp`, unnormalised (the kernels carry the
-    /// `1 / (wp hp)`). Hand the result back with [`Fft2::give`].
-    fn inverse(&self, mut b: Vec<Cx>) -> Vec<Cx> {
-        run_rows(&self.col_i, &mut b);
-        self.rows_inverse(b)
-    }
-
-    /// The second half of [`Fft2::inverse`], after the column transforms.
+    /// Inverse row transforms of a transposed spectrum whose column
+    /// transforms are done: the first `h` rows of the padded image,
+    /// `h x wp`, unnormalised (the kernels carry the `1 / (wp hp)`). Hand
+    /// the result back with [`Fft2::give`].
     fn rows_inverse(&self, b: Vec<Cx>) -> Vec<Cx> {
         let (wp, hp, h) = (self.wp, self.hp, self.h);
         let mut a = self.take(h * wp);
@@ -342,51 +370,217 @@ impl Fft2 {
     }
 }
 
-/// The precomputed scattering operator of one camera.
-pub struct PsfModel {
-    w: usize,
-    h: usize,
-    fft: Fft2,
-    lobes: [(Kernel, f64, f64); 2],
-    rho2: Vec<f64>,
-    /// Total scattered fraction `w(q)`.
-    weight: Vec<f64>,
-    /// Fraction of pixel `q`'s light lost beyond the sensor.
-    loss: Vec<f64>,
-    /// Spectra of `K_a` and `K_b` (real: the kernels are even), transposed,
-    /// scaled by `1 / (wp hp)`.
-    ka: Vec<f32>,
-    kb: Vec<f32>,
+/// Largest side of the bins on which the tail lobe is evaluated.
+pub const MAX_TAIL_BIN: usize = 4;
+
+/// Tail scale per bin side: a tail of scale `s` is evaluated on bins of
+/// `floor(s / TAIL_PX_PER_BIN)` pixels (at most [`MAX_TAIL_BIN`], dividing
+/// both image sides; 1 is full resolution).
+pub const TAIL_PX_PER_BIN: f64 = 7.5;
+
+/// The bin side for a tail of scale `s` on a `w x h` image.
+#[allow(clippy::manual_is_multiple_of)] // is_multiple_of is newer than rust-version
+pub fn tail_bin(s: f64, w: usize, h: usize) -> usize {
+    (1..=MAX_TAIL_BIN)
+        .rev()
+        .find(|&b| b as f64 * TAIL_PX_PER_BIN <= s && w % b == 0 && h % b == 0)
+        .unwrap_or(1)
 }
 
-impl std::fmt::Debug for PsfModel {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("PsfModel")
-            .field("w", &self.w)
-            .field("h", &self.h)
-            .field("padded", &(self.fft.wp, self.fft.hp))
-            .finish()
+/// Variance (px^2, per axis) of the blur that splatting a pixel onto the
+/// bin centres and spreading it back adds: a pixel at fraction `f`
+/// between two centres `b` apart is spread with variance `b^2 f (1 - f)`,
+/// twice (there and back), averaged over the pixels of a bin (for `b = 2`
+/// every pixel has `f = 1/4` or `3/4`: 1.5 px^2 exactly; 0 for `b = 1`).
+pub fn blur_variance(b: usize) -> f64 {
+    let bf = b as f64;
+    let mean: f64 = (0..b)
+        .map(|j| {
+            let f = ((j as f64 - (bf - 1.0) / 2.0) / bf).rem_euclid(1.0);
+            f * (1.0 - f)
+        })
+        .sum::<f64>()
+        / bf;
+    2.0 * bf * bf * mean
+}
+
+/// The bin-to-bin kernel of the tail on `b x b` bins, `(dx, dy)` bins
+/// apart: the light that lands in a bin from unit light at the centre of
+/// another, `b^2 [K - (v / 2) lap K](b dx, b dy)` with `v` the
+/// [`blur_variance`]: the Laplacian term undoes, to second order, the blur
+/// of the bilinear splatting and spreading (without it the peak of a point
+/// source's tail is 2 % low at `s = 15`, `b = 2`). Its sum over all bin
+/// offsets is 1 within `exp(-2 pi s / b)` (Poisson summation; the
+/// Laplacian integrates to 0), below 1e-16 for `s >= TAIL_PX_PER_BIN b`.
+pub fn binned_value(k: &Kernel, b: usize, dx: i64, dy: i64) -> f64 {
+    let (b, v) = (b as i64, blur_variance(b));
+    let (x, y) = (b * dx, b * dy);
+    (b * b) as f64 * (k.value(x, y) - 0.5 * v * k.laplacian(x, y))
+}
+
+/// Linear weights between pixels and bin centres along one axis: for each
+/// pixel, two neighbouring bins and the weight `f` of the second (`1 - f`
+/// of the first). Between the first and last centres this is bilinear
+/// interpolation; the half bin beyond them is extrapolated linearly (`f`
+/// below 0 or above 1), so that every pixel's weights sum to 1 and keep
+/// its centroid: splatting a pixel onto the bins keeps its light and its
+/// position, and spreading reproduces any linear field exactly.
+pub fn tent(n_px: usize, b: usize) -> Vec<(usize, usize, f64)> {
+    let nb = n_px / b;
+    (0..n_px)
+        .map(|x| {
+            if nb == 1 {
+                return (0, 0, 0.0);
+            }
+            let u = (x as f64 - (b as f64 - 1.0) / 2.0) / b as f64;
+            let i = (u.floor().max(0.0) as usize).min(nb - 2);
+            (i, i + 1, u - i as f64)
+        })
+        .collect()
+}
+
+/// The core lobe: a separable Gaussian applied directly.
+struct CoreLobe {
+    /// Taps `g(-r) .. g(r)` of the normalised one-axis kernel.
+    g: Vec<f32>,
+    r: usize,
+}
+
+/// Lanes of the register-blocked row loops.
+const BLOCK: usize = 8;
+
+crate::simd_fn! {
+    /// Horizontal core pass of one row: for each component `c` of `src`,
+    /// `out[c w + x] = sum_k g[k] (w_core X_c)(x + k - r)` (zero beyond the
+    /// row). `pad` has `w + 2 r` elements, zero at both ends.
+    fn core_row(g: &[f32], wc: &[f64], src: [&[f64]; 3], pad: &mut [f32], out: &mut [f32]) {
+        let w = wc.len();
+        let r = (g.len() - 1) / 2;
+        for (c, s) in src.iter().enumerate() {
+            for ((p, &wv), &sv) in pad[r..r + w].iter_mut().zip(wc).zip(s.iter()) {
+                *p = (wv * sv) as f32;
+            }
+            let o = &mut out[c * w..(c + 1) * w];
+            let mut x = 0;
+            while x + 4 * BLOCK <= w {
+                conv_block::<{ 4 * BLOCK }>(g, |k| &pad[x + k..], &mut o[x..]);
+                x += 4 * BLOCK;
+            }
+            while x + BLOCK <= w {
+                conv_block::<BLOCK>(g, |k| &pad[x + k..], &mut o[x..]);
+                x += BLOCK;
+            }
+            for (x, ov) in o.iter_mut().enumerate().skip(x) {
+                let mut a = 0f32;
+                for (k, &gk) in g.iter().enumerate() {
+                    a += gk * pad[x + k];
+                }
+                *ov = a;
+            }
+        }
     }
 }
 
-impl PsfModel {
-    /// The operator for a `w x h` image with principal point `(cx, cy)`.
-    pub fn new(cfg: &Psf, w: usize, h: usize, cx: f64, cy: f64) -> PsfModel {
-        let wp = next_fft_size(2 * w - 1);
-        let hp = next_fft_size(2 * h - 1);
-        let fft = Fft2::new(w, h, wp, hp);
-        let lobes = [
-            (Kernel::new(Shape::Gaussian, cfg.core.width_px), cfg.core.weight, cfg.core.weight_edge - cfg.core.weight),
-            (Kernel::new(Shape::Tail, cfg.tail.width_px), cfg.tail.weight, cfg.tail.weight_edge - cfg.tail.weight),
-        ];
-        let rho2 = rho2_map(w, h, cx, cy);
-        let weight: Vec<f64> = rho2
-            .iter()
-            .map(|&r| lobes.iter().map(|(_, a, b)| a + b * r).sum())
-            .collect();
-        // Kernel images K_a + i K_b, placed with wrap-around at offsets
-        // |dx| < w, |dy| < h.
-        let (wi, hi) = (w as i64, h as i64);
+/// `out[j] = sum_k g[k] row(k)[j]` for `j < N`, taps in order: `N / 8`
+/// independent chains of adds, so the adds' latency overlaps.
+#[inline(always)]
+fn conv_block<'a, const N: usize>(g: &[f32], row: impl Fn(usize) -> &'a [f32], out: &mut [f32]) {
+    let mut acc = [0f32; N];
+    for (k, &gk) in g.iter().enumerate() {
+        let v: &[f32; N] = row(k)[..N].try_into().expect("block");
+        for j in 0..N {
+            acc[j] += gk * v[j];
+        }
+    }
+    out[..N].copy_from_slice(&acc);
+}
+
+crate::simd_fn! {
+    /// Vertical core pass for one row: `acc[i] = sum_k g[k] rows[k][i]`
+    /// over the rows in reach (`None` beyond the image).
+    fn core_col(g: &[f32], rows: &[Option<&[f32]>], acc: &mut [f32]) {
+        let n = acc.len();
+        // Rows out of reach count as zero: `g` and `rows` cut to those in it.
+        let first = rows.iter().position(|r| r.is_some()).unwrap_or(rows.len());
+        let last = rows.iter().rposition(|r| r.is_some()).map_or(first, |l| l + 1);
+        let (g, rows) = (&g[first..last], &rows[first..last]);
+        let row = |k: usize| rows[k].expect("rows in reach are contiguous");
+        let mut i = 0;
+        while i + 4 * BLOCK <= n {
+            conv_block::<{ 4 * BLOCK }>(g, |k| &row(k)[i..], &mut acc[i..]);
+            i += 4 * BLOCK;
+        }
+        while i + BLOCK <= n {
+            conv_block::<BLOCK>(g, |k| &row(k)[i..], &mut acc[i..]);
+            i += BLOCK;
+        }
+        for (i, av) in acc.iter_mut().enumerate().skip(i) {
+            let mut a = 0f32;
+            for (k, &gk) in g.iter().enumerate() {
+                a += gk * row(k)[i];
+            }
+            *av = a;
+        }
+    }
+}
+
+crate::simd_fn! {
+    /// The last step of one row: the tail's two spread bin rows `(u0, f0)`,
+    /// `(u1, f1)` added to the core's `acc`; then each component
+    /// `x = (1 - weight) x + acc`, and the row's light removed and lost.
+    #[allow(clippy::too_many_arguments)]
+    fn finish_row(tail: Option<(&[f32], f32, &[f32], f32)>, acc: &mut [f32], weight: &[f64], loss: &[f64], x: [&mut [f64]; 3], removed: &mut [f64; 3], lost: &mut [f64; 3]) {
+        if let Some((u0, f0, u1, f1)) = tail {
+            for ((a, v0), v1) in acc.iter_mut().zip(u0).zip(u1) {
+                *a += v0 * f0 + v1 * f1;
+            }
+        }
+        let w = weight.len();
+        for (k, (xc, s)) in x.into_iter().zip(acc.chunks(w)).enumerate() {
+            (removed[k], lost[k]) = (dot4(weight, xc), dot4(loss, xc));
+            for ((v, &wv), &sv) in xc.iter_mut().zip(weight).zip(s) {
+                *v = (1.0 - wv) * *v + sv as f64;
+            }
+        }
+    }
+}
+
+/// The tail lobe on `b x b` bins, by FFT.
+struct TailLobe {
+    b: usize,
+    fft: Fft2,
+    /// Spectrum of the bin-to-bin kernel (real: the kernel is even),
+    /// transposed, scaled by `1 / (wp hp)`.
+    spec: Vec<f32>,
+    tx: Vec<(usize, usize, f64)>,
+    ty: Vec<(usize, usize, f64)>,
+    /// Per bin along x and y, the pixels splatted onto it and their weights.
+    into_x: Vec<Vec<(usize, f64)>>,
+    into_y: Vec<Vec<(usize, f64)>>,
+}
+
+/// Per bin, the pixels whose bilinear weights reach it (see [`tent`]).
+fn splat_lists(t: &[(usize, usize, f64)], nb: usize) -> Vec<Vec<(usize, f64)>> {
+    let mut v = vec![Vec::new(); nb];
+    for (x, &(i0, i1, f)) in t.iter().enumerate() {
+        if i0 == i1 {
+            v[i0].push((x, 1.0));
+        } else {
+            v[i0].push((x, 1.0 - f));
+            v[i1].push((x, f));
+        }
+    }
+    v
+}
+
+impl TailLobe {
+    fn new(k: &Kernel, b: usize, w: usize, h: usize) -> TailLobe {
+        let (nbx, nby) = (w / b, h / b);
+        let (wp, hp) = (next_fft_size(2 * nbx - 1), next_fft_size(2 * nby - 1));
+        let fft = Fft2::new(nbx, nby, wp, hp);
+        // The kernel image, placed with wrap-around at offsets |dx| < nbx,
+        // |dy| < nby.
+        let (wi, hi) = (nbx as i64, nby as i64);
         let kimg = |y: usize, row: &mut [Cx]| {
             row.fill(Cx::default());
             let dy = if (y as i64) < hi { y as i64 } else { y as i64 - hp as i64 };
@@ -395,61 +589,256 @@ impl PsfModel {
             }
             for (x, v) in row.iter_mut().enumerate() {
                 let dx = if (x as i64) < wi { x as i64 } else { x as i64 - wp as i64 };
-                if dx.abs() >= wi {
-                    continue;
+                if dx.abs() < wi {
+                    *v = Cx::new(binned_value(k, b, dx, dy) as f32, 0.0);
                 }
-                let (mut a, mut b) = (0.0, 0.0);
-                for (k, wa, wb) in &lobes {
-                    let kv = k.value(dx, dy);
-                    a += wa * kv;
-                    b += wb * kv;
-                }
-                *v = Cx::new(a as f32, b as f32);
             }
         };
-        let spec = fft.forward(hp, kimg);
-        // K_a and K_b are real and even, so their spectra are real; the
-        // packed transform holds FT(K_a) + i FT(K_b).
         let scale = 1.0 / (wp * hp) as f64;
-        let n = wp * hp;
-        let mut ka = vec![0f32; n];
-        let mut kb = vec![0f32; n];
-        for kx in 0..wp {
-            for ky in 0..hp {
-                let z = spec[kx * hp + ky];
-                let zc = spec[((wp - kx) % wp) * hp + (hp - ky) % hp].conj();
-                // Hermitian split of the packed transform.
-                let fa = (z + zc) * 0.5;
-                let fb = (z - zc) * Cx::new(0.0, -0.5);
-                ka[kx * hp + ky] = (fa.re as f64 * scale) as f32;
-                kb[kx * hp + ky] = (fb.re as f64 * scale) as f32;
+        let spec = fft.forward(hp, kimg).iter().map(|z| (z.re as f64 * scale) as f32).collect();
+        let (tx, ty) = (tent(w, b), tent(h, b));
+        let (into_x, into_y) = (splat_lists(&tx, nbx), splat_lists(&ty, nby));
+        TailLobe { b, fft, spec, tx, ty, into_x, into_y }
+    }
+
+    /// The scattered light on the bins of the binned input `fill` (per bin
+    /// row, `nbx` values of `re + i im` or `dc + 0 i`), for both inputs:
+    /// `nby` rows of `wp`.
+    fn scatter(&self, fill_c: impl Fn(usize, &mut [Cx]) + Sync + Send, fill_d: impl Fn(usize, &mut [Cx]) + Sync + Send) -> (Vec<Cx>, Vec<Cx>) {
+        let fft = &self.fft;
+        let nby = fft.h;
+        let (mut a, mut c) = rayon::join(move || fft.rows_forward(nby, fill_c), move || fft.rows_forward(nby, fill_d));
+        // Column transforms, products with the kernel spectrum and inverse
+        // column transforms, one column at a time (it stays in cache).
+        let hp = fft.hp;
+        let spec = &self.spec[..];
+        let scratch_len = fft.col_f.get_inplace_scratch_len().max(fft.col_i.get_inplace_scratch_len());
+        a.par_chunks_mut(hp).zip(c.par_chunks_mut(hp)).enumerate().with_min_len(TILE).for_each_init(
+            || vec![Cx::default(); scratch_len],
+            |scratch, (x, (a, c))| {
+                fft.col_f.process_with_scratch(a, scratch);
+                fft.col_f.process_with_scratch(c, scratch);
+                for ((a, c), &k) in a.iter_mut().zip(c.iter_mut()).zip(&spec[x * hp..(x + 1) * hp]) {
+                    *a *= k;
+                    *c *= k;
+                }
+                fft.col_i.process_with_scratch(a, scratch);
+                fft.col_i.process_with_scratch(c, scratch);
+            },
+        );
+        rayon::join(|| fft.rows_inverse(a), || fft.rows_inverse(c))
+    }
+
+    /// [`TailLobe::scatter`] of the rows splatted along x.
+    fn scatter_binned(&self, xs: &[f64]) -> (Vec<Cx>, Vec<Cx>) {
+        self.scatter(|by, row| self.splat_y(xs, by, row, true), |by, row| self.splat_y(xs, by, row, false))
+    }
+
+    /// Pixel row `y` splatted along x onto the bins: per component (re,
+    /// im, dc) of `w_tail X`, `nbx` values.
+    fn splat_x(&self, wt: &[f64], src: [&[f64]; 3], out: &mut [f64]) {
+        out.fill(0.0);
+        let nbx = out.len() / 3;
+        for (c, s) in src.iter().enumerate() {
+            let o = &mut out[c * nbx..(c + 1) * nbx];
+            for ((&(i0, i1, f), &wv), &sv) in self.tx.iter().zip(wt).zip(s.iter()) {
+                let v = wv * sv;
+                o[i0] += (1.0 - f) * v;
+                o[i1] += f * v;
             }
         }
-        let mut model = PsfModel { w, h, fft, lobes, rho2, weight, loss: vec![0.0; w * h], ka, kb };
-        // Light of pixel q that stays on the sensor: (K_a * 1)(q) +
-        // rho^2(q) (K_b * 1)(q) (even kernels: scatter from q summed over
-        // the image equals the kernel convolved with the indicator at q).
-        let ones = model.fft.forward(h, |_, row| row[..w].fill(Cx::new(1.0, 0.0)));
-        let mut spec = ones;
-        for (i, v) in spec.iter_mut().enumerate() {
-            *v *= Cx::new(model.ka[i], model.kb[i]);
+    }
+
+    /// Bin row `by` from the rows splatted along x (`xs`, `3 nbx` values a
+    /// pixel row), splatted along y into `row`: `re + i im`, or `dc + 0 i`
+    /// when `!phasor`.
+    fn splat_y(&self, xs: &[f64], by: usize, row: &mut [Cx], phasor: bool) {
+        let nbx = self.into_x.len();
+        let (c0, c1) = if phasor { (0, nbx) } else { (2 * nbx, 0) };
+        for (bx, o) in row[..nbx].iter_mut().enumerate() {
+            let (mut a, mut b) = (0.0, 0.0);
+            for &(y, wy) in &self.into_y[by] {
+                let r = &xs[y * 3 * nbx..(y + 1) * 3 * nbx];
+                a += wy * r[c0 + bx];
+                if phasor {
+                    b += wy * r[c1 + bx];
+                }
+            }
+            *o = Cx::new(a as f32, b as f32);
         }
-        let wp = model.fft.wp;
-        let inside = model.fft.inverse(spec);
-        for q in 0..w * h {
-            let v = inside[(q / w) * wp + q % w];
-            let kept = v.re as f64 + model.rho2[q] * v.im as f64;
-            model.loss[q] = (model.weight[q] - kept).max(0.0);
+    }
+
+    /// The scattered light of the bins (`sc`: re + i im, `sd`: dc)
+    /// spread along the rows: per bin row, the three components (re, im,
+    /// dc) at every pixel column, `3 w` values, divided by `b^2`.
+    fn spread_rows(&self, sc: &[Cx], sd: &[Cx], w: usize) -> Vec<f32> {
+        let (wp, nby) = (self.fft.wp, self.fft.h);
+        let inv = 1.0 / (self.b * self.b) as f32;
+        let mut u = vec![0f32; 3 * w * nby];
+        for (by, row) in u.chunks_mut(3 * w).enumerate() {
+            let (c, d) = (&sc[by * wp..], &sd[by * wp..]);
+            let (re, rest) = row.split_at_mut(w);
+            let (im, dc) = rest.split_at_mut(w);
+            for (x, &(x0, x1, fx)) in self.tx.iter().enumerate() {
+                let (f1, f0) = (fx as f32 * inv, (1.0 - fx) as f32 * inv);
+                re[x] = c[x0].re * f0 + c[x1].re * f1;
+                im[x] = c[x0].im * f0 + c[x1].im * f1;
+                dc[x] = d[x0].re * f0 + d[x1].re * f1;
+            }
         }
-        model
+        u
+    }
+
+}
+
+/// `sum_i a_i b_i` in four interleaved partial sums added in a fixed
+/// order (vectorisable; the same bits on every run).
+fn dot4(a: &[f64], b: &[f64]) -> f64 {
+    let mut s = [0.0f64; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..4 {
+            s[k] += x[k] * y[k];
+        }
+    }
+    for (k, (x, y)) in ra.iter().zip(rb).enumerate() {
+        s[k] += x * y;
+    }
+    ((s[0] + s[1]) + s[2]) + s[3]
+}
+
+/// The precomputed scattering operator of one camera.
+pub struct PsfModel {
+    w: usize,
+    h: usize,
+    lobes: [(Kernel, f64, f64); 2],
+    /// Per-lobe scattered fractions `w_l(q)`.
+    wcore: Vec<f64>,
+    wtail: Vec<f64>,
+    /// Total scattered fraction `w(q)`.
+    weight: Vec<f64>,
+    /// Fraction of pixel `q`'s light lost beyond the sensor.
+    loss: Vec<f64>,
+    /// `None` where the lobe's weights are zero.
+    core: Option<CoreLobe>,
+    tail: Option<TailLobe>,
+}
+
+impl std::fmt::Debug for PsfModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PsfModel")
+            .field("w", &self.w)
+            .field("h", &self.h)
+            .field("core_radius", &self.core.as_ref().map(|c| c.r))
+            .field("tail_bin", &self.tail.as_ref().map(|t| t.b))
+            .field("tail_padded", &self.tail.as_ref().map(|t| (t.fft.wp, t.fft.hp)))
+            .finish()
+    }
+}
+
+impl PsfModel {
+    /// The operator for a `w x h` image with principal point `(cx, cy)`,
+    /// the tail on bins of [`tail_bin`] pixels.
+    pub fn new(cfg: &Psf, w: usize, h: usize, cx: f64, cy: f64) -> PsfModel {
+        Self::with_tail_bin(cfg, w, h, cx, cy, tail_bin(cfg.tail.width_px, w, h))
+    }
+
+    /// The same with the tail on bins of `b x b` pixels (`b` divides `w`
+    /// and `h`; 1 is full resolution).
+    pub fn with_tail_bin(cfg: &Psf, w: usize, h: usize, cx: f64, cy: f64, b: usize) -> PsfModel {
+        assert!(b >= 1 && w % b == 0 && h % b == 0, "tail bin {b} does not divide {w} x {h}");
+        let core_k = Kernel::new(Shape::Gaussian, cfg.core.width_px);
+        let tail_k = Kernel::new(Shape::Tail, cfg.tail.width_px);
+        let lobes = [
+            (core_k.clone(), cfg.core.weight, cfg.core.weight_edge - cfg.core.weight),
+            (tail_k.clone(), cfg.tail.weight, cfg.tail.weight_edge - cfg.tail.weight),
+        ];
+        let rho2 = rho2_map(w, h, cx, cy);
+        let lobe_w = |l: usize| -> Vec<f64> { rho2.iter().map(|&r| lobes[l].1 + lobes[l].2 * r).collect() };
+        let (wcore, wtail) = (lobe_w(0), lobe_w(1));
+        let weight: Vec<f64> = wcore.iter().zip(&wtail).map(|(a, b)| a + b).collect();
+        let core = (cfg.core.weight > 0.0 || cfg.core.weight_edge > 0.0).then(|| {
+            let r = core_k.radius() as i64;
+            CoreLobe { g: (-r..=r).map(|i| core_k.axis(i) as f32).collect(), r: r as usize }
+        });
+        let tail = (cfg.tail.weight > 0.0 || cfg.tail.weight_edge > 0.0).then(|| TailLobe::new(&tail_k, b, w, h));
+        // Light of pixel q that stays on the sensor. Core: the separable
+        // kernel's mass inside the image, per axis. Tail: the bin kernel
+        // summed over the image's bins (the spreading keeps each bin's
+        // total), i.e. the bin kernel convolved with ones (it is even).
+        let mut loss = vec![0.0; w * h];
+        if core.is_some() {
+            let inside = |n: usize, q: usize| -> f64 { (0..n).map(|p| core_k.axis(p as i64 - q as i64)).sum() };
+            let ix: Vec<f64> = (0..w).map(|x| inside(w, x)).collect();
+            let iy: Vec<f64> = (0..h).map(|y| inside(h, y)).collect();
+            for y in 0..h {
+                for x in 0..w {
+                    loss[y * w + x] += wcore[y * w + x] * (1.0 - ix[x] * iy[y]);
+                }
+            }
+        }
+        if let Some(t) = &tail {
+            // Light spread from bin B' reaches the image with weight
+            // m(B') = sum_p t(p, B') / b^2 (1 inside, not at the borders,
+            // where the spreading extrapolates), so what pixel q keeps is
+            // its splat weights times (K_b * m).
+            let mass = |into: &[Vec<(usize, f64)>]| -> Vec<f64> { into.iter().map(|l| l.iter().map(|&(_, wt)| wt).sum::<f64>() / t.b as f64).collect() };
+            let (mx, my) = (mass(&t.into_x), mass(&t.into_y));
+            let m = |by: usize, row: &mut [Cx]| {
+                for (o, &vx) in row[..mx.len()].iter_mut().zip(&mx) {
+                    *o = Cx::new((vx * my[by]) as f32, 0.0);
+                }
+            };
+            let (kept, _) = t.scatter(m, |_, row: &mut [Cx]| row[..t.fft.w].fill(Cx::default()));
+            // Pixel q's light lands on the bins by its splat weights.
+            let wp = t.fft.wp;
+            for y in 0..h {
+                let (y0, y1, fy) = t.ty[y];
+                for x in 0..w {
+                    let (x0, x1, fx) = t.tx[x];
+                    let k = |by: usize, bx: usize| kept[by * wp + bx].re as f64;
+                    let v = (1.0 - fy) * ((1.0 - fx) * k(y0, x0) + fx * k(y0, x1)) + fy * ((1.0 - fx) * k(y1, x0) + fx * k(y1, x1));
+                    loss[y * w + x] += wtail[y * w + x] * (1.0 - v);
+                }
+            }
+        }
+        for l in &mut loss {
+            *l = l.max(0.0);
+        }
+        PsfModel { w, h, lobes, wcore, wtail, weight, loss, core, tail }
+    }
+
+    /// Side of the bins the tail lobe is evaluated on (1: full resolution).
+    pub fn tail_bin(&self) -> usize {
+        self.tail.as_ref().map_or(1, |t| t.b)
     }
 
     /// `h(p, q)`: the fraction of pixel `q`'s light that scattering puts on
-    /// pixel `p` (for direct sums in tests and checks).
+    /// pixel `p`, as the operator applies it (core lobe at full
+    /// resolution, tail lobe binned and spread back; for direct sums in
+    /// tests and checks).
     pub fn kernel(&self, p: (usize, usize), q: (usize, usize)) -> f64 {
         let (dx, dy) = (p.0 as i64 - q.0 as i64, p.1 as i64 - q.1 as i64);
-        let r2 = self.rho2[q.1 * self.w + q.0];
-        self.lobes.iter().map(|(k, a, b)| (a + b * r2) * k.value(dx, dy)).sum()
+        let iq = q.1 * self.w + q.0;
+        let core = self.wcore[iq] * self.lobes[0].0.value(dx, dy);
+        let Some(t) = &self.tail else { return core };
+        let (b, tx, ty) = (t.b, &t.tx, &t.ty);
+        let bins = |t: &[(usize, usize, f64)], i: usize| {
+            let (i0, i1, f) = t[i];
+            [(i0 as i64, 1.0 - f), (i1 as i64, f)]
+        };
+        let mut tail = 0.0;
+        for (py, wpy) in bins(ty, p.1) {
+            for (px, wpx) in bins(tx, p.0) {
+                for (qy, wqy) in bins(ty, q.1) {
+                    for (qx, wqx) in bins(tx, q.0) {
+                        tail += wpx * wpy * wqx * wqy * binned_value(&self.lobes[1].0, b, px - qx, py - qy);
+                    }
+                }
+            }
+        }
+        core + self.wtail[iq] * tail / (b * b) as f64
     }
 
     /// Total fraction of pixel `q`'s light that is scattered.
@@ -466,65 +855,44 @@ impl PsfModel {
     pub fn apply(&self, light: &mut LightImage) -> PsfStats {
         let (w, h) = (self.w, self.h);
         assert_eq!((light.width, light.height), (w, h), "PSF model and light image sizes differ");
-        let rho2 = &self.rho2;
-        let (re, im, dc) = (&light.re, &light.im, &light.dc);
-        let f_c = |y: usize, row: &mut [Cx]| {
-            let q = y * w;
-            for (x, v) in row[..w].iter_mut().enumerate() {
-                *v = Cx::new(re[q + x] as f32, im[q + x] as f32);
-            }
-        };
-        let f_rc = |y: usize, row: &mut [Cx]| {
-            let q = y * w;
-            for (x, v) in row[..w].iter_mut().enumerate() {
-                let r = rho2[q + x];
-                *v = Cx::new((r * re[q + x]) as f32, (r * im[q + x]) as f32);
-            }
-        };
-        let f_dc = |y: usize, row: &mut [Cx]| {
-            let q = y * w;
-            for (x, v) in row[..w].iter_mut().enumerate() {
-                *v = Cx::new(dc[q + x] as f32, (rho2[q + x] * dc[q + x]) as f32);
-            }
-        };
-        let fft = &self.fft;
-        let ((mut b1, mut b2), mut b3) = rayon::join(
-            || rayon::join(|| fft.rows_forward(h, f_c), || fft.rows_forward(h, f_rc)),
-            || fft.rows_forward(h, f_dc),
-        );
-        // Column transforms, products with the kernel spectra and inverse
-        // column transforms, one column at a time (it stays in cache).
-        let hp = fft.hp;
-        let (ka, kb) = (&self.ka[..], &self.kb[..]);
-        let scratch_len = fft.col_f.get_inplace_scratch_len().max(fft.col_i.get_inplace_scratch_len());
-        b1.par_chunks_mut(hp)
-            .zip(b2.par_chunks_mut(hp))
-            .zip(b3.par_chunks_mut(hp))
-            .enumerate()
-            .with_min_len(TILE)
-            .for_each_init(
-                || vec![Cx::default(); scratch_len],
-                |scratch, (x, ((a, b), c))| {
-                    fft.col_f.process_with_scratch(a, scratch);
-                    fft.col_f.process_with_scratch(b, scratch);
-                    fft.col_f.process_with_scratch(c, scratch);
-                    let (ka, kb) = (&ka[x * hp..(x + 1) * hp], &kb[x * hp..(x + 1) * hp]);
-                    for i in 0..hp {
-                        let (u, v) = (ka[i], kb[i]);
-                        a[i] = Cx::new(a[i].re * u + b[i].re * v, a[i].im * u + b[i].im * v);
-                        // (u - i v) c
-                        c[i] = Cx::new(c[i].re * u + c[i].im * v, c[i].im * u - c[i].re * v);
+        // Per pixel row: the core's horizontal pass and the tail's splat
+        // along x.
+        // (A row of one element stands for a lobe that is off.)
+        let nbx = self.tail.as_ref().map_or(0, |t| t.into_x.len());
+        let hw = if self.core.is_some() { 3 * w } else { 1 };
+        let xw = if nbx > 0 { 3 * nbx } else { 1 };
+        let mut hpass = vec![0f32; hw * h];
+        let mut xs = vec![0f64; xw * h];
+        {
+            let l: &LightImage = light;
+            let r = self.core.as_ref().map_or(0, |c| c.r);
+            hpass.par_chunks_mut(hw).zip(xs.par_chunks_mut(xw)).enumerate().for_each_init(
+                || vec![0f32; w + 2 * r],
+                |pad, (y, (hrow, xrow))| {
+                    let q = y * w..(y + 1) * w;
+                    let src = [&l.re[q.clone()], &l.im[q.clone()], &l.dc[q.clone()]];
+                    if let Some(c) = &self.core {
+                        core_row(&c.g, &self.wcore[q.clone()], src, pad, hrow);
                     }
-                    fft.col_i.process_with_scratch(a, scratch);
-                    fft.col_i.process_with_scratch(c, scratch);
+                    if let Some(t) = &self.tail {
+                        t.splat_x(&self.wtail[q.clone()], src, xrow);
+                    }
                 },
             );
-        fft.give(b2);
-        let (sc, sd) = rayon::join(|| fft.rows_inverse(b1), || fft.rows_inverse(b3));
-        let wp = self.fft.wp;
-        // Per row: the scattered light added back, and the row's share of
-        // the bookkeeping (summed in row order afterwards, so the totals do
-        // not depend on how the rows were shared among threads).
+        }
+        // The tail: bins splatted along y, scattered by FFT, spread back
+        // along the rows.
+        let spread = self.tail.as_ref().map(|t| {
+            let (sc, sd) = t.scatter_binned(&xs);
+            let u = t.spread_rows(&sc, &sd, w);
+            t.fft.give(sc);
+            t.fft.give(sd);
+            u
+        });
+        // Per row: what stays, plus the scattered light of both lobes, and
+        // the row's share of the bookkeeping (summed in row order
+        // afterwards, so the totals do not depend on how the rows were
+        // shared among threads).
         let (weight, loss) = (&self.weight[..], &self.loss[..]);
         let mut rows: Vec<([f64; 3], [f64; 3])> = vec![([0.0; 3], [0.0; 3]); h];
         light
@@ -534,22 +902,28 @@ impl PsfModel {
             .zip(light.dc.par_chunks_mut(w))
             .zip(rows.par_iter_mut())
             .enumerate()
-            .for_each(|(y, (((re, im), dc), (removed, lost)))| {
-                for xq in 0..w {
-                    let q = y * w + xq;
-                    let (wq, lq) = (weight[q], loss[q]);
-                    let x = [re[xq], im[xq], dc[xq]];
-                    for k in 0..3 {
-                        removed[k] += wq * x[k];
-                        lost[k] += lq * x[k];
+            .for_each_init(
+                || (vec![0f32; 3 * w], Vec::new()),
+                |(acc, reach), (y, (((re, im), dc), (removed, lost)))| {
+                    match &self.core {
+                        Some(c) => {
+                            reach.clear();
+                            reach.extend((0..c.g.len()).map(|k| {
+                                let yy = (y + k).checked_sub(c.r).filter(|&yy| yy < h);
+                                yy.map(|yy| &hpass[yy * 3 * w..(yy + 1) * 3 * w])
+                            }));
+                            core_col(&c.g, reach, acc);
+                        }
+                        None => acc.fill(0.0),
                     }
-                    let keep = 1.0 - wq;
-                    let j = y * wp + xq;
-                    re[xq] = keep * x[0] + sc[j].re as f64;
-                    im[xq] = keep * x[1] + sc[j].im as f64;
-                    dc[xq] = keep * x[2] + sd[j].re as f64;
-                }
-            });
+                    let tail = self.tail.as_ref().zip(spread.as_ref()).map(|(t, u)| {
+                        let (y0, y1, fy) = t.ty[y];
+                        (&u[y0 * 3 * w..(y0 + 1) * 3 * w], (1.0 - fy) as f32, &u[y1 * 3 * w..(y1 + 1) * 3 * w], fy as f32)
+                    });
+                    let q = y * w..(y + 1) * w;
+                    finish_row(tail, acc, &weight[q.clone()], &loss[q], [re, im, dc], removed, lost);
+                },
+            );
         let mut st = PsfStats::default();
         for (removed, lost) in &rows {
             for k in 0..3 {
@@ -557,8 +931,6 @@ impl PsfModel {
                 st.lost[k] += lost[k];
             }
         }
-        self.fft.give(sc);
-        self.fft.give(sd);
         st
     }
 }

@@ -640,3 +640,105 @@ end_m = 0.6
         assert!(mean < if name == "ideal" { 1e-3 } else { 0.15 }, "{name}: mean error {mean}");
     }
 }
+/// A pipe-like 176 x 144 light image: amplitude rising as the cube of the
+/// distance from the centre (near walls at the edges), a bright near box.
+fn pipe_like(w: usize, h: usize) -> LightImage {
+    let mut l = LightImage::zeros(w, h);
+    let (cx, cy) = ((w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0);
+    for y in 0..h {
+        for x in 0..w {
+            let r = ((x as f64 - cx).hypot(y as f64 - cy) / cx.hypot(cy)).max(0.05);
+            let (a, d) = if (70..100).contains(&x) && (50..80).contains(&y) { (6.25, 0.4) } else { (12.5 * r * r * r, 0.2 / r) };
+            put(&mut l, y * w + x, a, d, a, F20);
+        }
+    }
+    l
+}
+
+#[test]
+fn binned_tail_matches_the_full_resolution_tail() {
+    // The sr3000 tail (s = 15 px) is evaluated on 2 x 2 bins; the same
+    // operator at full resolution (b = 1, checked against the direct sum
+    // by psf_by_fft_equals_the_direct_sum_and_keeps_energy) is the
+    // reference. What is left after the blur correction is the fourth-order
+    // interpolation error, ~ (b / s)^4 relative (0.57 % observed at the
+    // worst pixel, at the image border); tolerance 1 %. With 4 x 4 bins the
+    // same image is off by 4.6 %, which is why 15 px gets 2 x 2 bins.
+    let (w, h) = (176, 144);
+    let cfg = Psf {
+        enabled: true,
+        core: psf::PsfLobe { weight: 0.0, weight_edge: 0.0, width_px: 1.0 },
+        tail: psf::PsfLobe { weight: 0.01, weight_edge: 0.02, width_px: 15.0 },
+    };
+    assert_eq!(psf::tail_bin(15.0, w, h), 2);
+    let l = pipe_like(w, h);
+    let (cx, cy) = ((w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0);
+    let scattered = |b: usize| {
+        let m = psf::PsfModel::with_tail_bin(&cfg, w, h, cx, cy, b);
+        let mut o = l.clone();
+        let st = m.apply(&mut o);
+        let s: Vec<(f64, f64)> = (0..w * h)
+            .map(|p| {
+                let keep = 1.0 - m.scattered_fraction(p);
+                (o.re[p] - keep * l.re[p], o.im[p] - keep * l.im[p])
+            })
+            .collect();
+        (s, st)
+    };
+    let (full, st1) = scattered(1);
+    let worst = |b: usize| {
+        let (binned, st) = scattered(b);
+        // the same light removed; the light lost beyond the sensor agrees
+        // as well as the light kept does
+        for k in 0..3 {
+            assert!((st.removed[k] - st1.removed[k]).abs() <= 1e-12 * st1.removed[k].abs().max(1.0));
+            assert!((st.lost[k] - st1.lost[k]).abs() < 0.01 * st1.lost[k].abs() + 1e-9, "b {b} component {k}: {} vs {}", st.lost[k], st1.lost[k]);
+        }
+        full.iter().zip(&binned).map(|(a, b)| (a.0 - b.0).hypot(a.1 - b.1) / a.0.hypot(a.1)).fold(0.0f64, f64::max)
+    };
+    let (w2, w4) = (worst(2), worst(4));
+    assert!(w2 < 0.01, "2 x 2 bins: worst pixel {w2}");
+    assert!(w4 > 2.0 * w2, "4 x 4 bins should be visibly coarser: {w4} vs {w2}");
+}
+
+#[test]
+fn binned_psf_equals_its_direct_sum_and_keeps_energy() {
+    // The FFT, splatting and spreading against the direct O(N^2) sum of
+    // the documented kernel h(p, q) (PsfModel::kernel), with the tail on
+    // 2 x 2 bins of a 24 x 18 image.
+    let (w, h) = (24, 18);
+    let cfg = Psf {
+        enabled: true,
+        core: psf::PsfLobe { weight: 0.05, weight_edge: 0.1, width_px: 1.2 },
+        tail: psf::PsfLobe { weight: 0.04, weight_edge: 0.02, width_px: 8.0 },
+    };
+    let mut r = rand_pcg::Pcg64Mcg::seed_from_u64(12);
+    let mut l = LightImage::zeros(w, h);
+    for p in 0..w * h {
+        let a = r.random::<f64>().powi(3) * 10.0;
+        put(&mut l, p, a, r.random::<f64>() * 7.0, a * (1.0 + r.random::<f64>()), F20);
+    }
+    let model = psf::PsfModel::with_tail_bin(&cfg, w, h, (w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0, 2);
+    assert_eq!(model.tail_bin(), 2);
+    let mut m = l.clone();
+    let st = model.apply(&mut m);
+    for (c, (x, y)) in [(&l.re, &m.re), (&l.im, &m.im), (&l.dc, &m.dc)].into_iter().enumerate() {
+        let scale = x.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+        let mut lost = 0.0;
+        for q in 0..w * h {
+            let landed: f64 = (0..w * h).map(|p| model.kernel((p % w, p / w), (q % w, q / w))).sum();
+            lost += (model.scattered_fraction(q) - landed) * x[q];
+        }
+        for p in 0..w * h {
+            let direct: f64 = (1.0 - model.scattered_fraction(p)) * x[p]
+                + (0..w * h).map(|q| model.kernel((p % w, p / w), (q % w, q / w)) * x[q]).sum::<f64>();
+            // f32 FFTs and f32 core pass: rounding of order 1e-7 of the
+            // largest value; tolerance 1e-6.
+            assert!((y[p] - direct).abs() < 1e-6 * scale, "component {c} pixel {p}: {} vs {direct}", y[p]);
+        }
+        let total = x.iter().map(|v| v.abs()).sum::<f64>();
+        let (sum_in, sum_out): (f64, f64) = (x.iter().sum(), y.iter().sum());
+        assert!((sum_out + st.lost[c] - sum_in).abs() < 1e-5 * total, "component {c}");
+        assert!((st.lost[c] - lost).abs() < 1e-5 * total, "component {c}: lost {} vs {lost}", st.lost[c]);
+    }
+}
