@@ -17,7 +17,7 @@ use rayon::prelude::*;
 use std::borrow::Cow;
 use std::f64::consts::{PI, SQRT_2, TAU};
 use super::trig;
-use crate::lanes::{F4, lanes};
+use crate::lanes::{F4, M4, lanes};
 use std::sync::{Arc, Mutex};
 use tofpipe_core::camera::CameraModel;
 
@@ -182,10 +182,15 @@ impl Sensor {
                 start += len;
             }
         }
-        let exact = lights.len() == 1 && !self.cfg.tap_defects() && !write_taps;
+        let (single, defects) = (lights.len() == 1 && !write_taps, self.cfg.tap_defects());
         jobs.into_par_iter().for_each(|(start, r, a, i, c, f, mut t)| {
-            if exact {
-                exact_block(self, lights[0], start, &mut ExactOut { range: r, amplitude: a, intensity: i, confidence: c, flags: f });
+            if single {
+                let mut out = ExactOut { range: r, amplitude: a, intensity: i, confidence: c, flags: f };
+                if defects {
+                    noisy_block(self, lights[0], start, seed, frame_index, &mut out);
+                } else {
+                    exact_block(self, lights[0], start, &mut out);
+                }
                 return;
             }
             for j in 0..r.len() {
@@ -392,47 +397,63 @@ struct ExactOut<'a> {
     flags: &'a mut [u8],
 }
 
+/// The light of pixels `base + k` (a lane beyond `count` repeats the last
+/// pixel) through the per-pixel gains and the fixed pattern, as
+/// [`Sensor::pixel`] computes it: the phasor `(re, im)` and the
+/// correlation amplitude `a` and offset `b` in electrons.
+#[inline(always)]
+fn light4(s: &Sensor, l: &LightImage, base: usize, count: usize) -> (F4, F4, F4, F4) {
+    let cfg = &s.cfg;
+    let rt = cfg.radiometry.electrons_per_unit();
+    let m = cfg.radiometry.demodulation_contrast;
+    let idx = |k: usize| base + k.min(count - 1);
+    let load = |v: &[f64]| match v.get(base..base + 4) {
+        Some(x) if count == 4 => F4([x[0], x[1], x[2], x[3]]),
+        _ => F4([v[idx(0)], v[idx(1)], v[idx(2)], v[idx(3)]]),
+    };
+    let (mut re0, mut im0, mut dc0) = (load(&l.re), load(&l.im), load(&l.dc));
+    if s.psf.is_none() {
+        if let Some(g) = &s.own_gain {
+            let g = load(g);
+            (re0, im0, dc0) = (re0 * g, im0 * g, dc0 * g);
+        }
+        if let Some(a) = &s.ambient {
+            dc0 = dc0 + load(a);
+        }
+    }
+    let (g, re, im) = match &s.fpn {
+        Some((gain, rot)) => {
+            let (rc, rs) = (F4(lanes(|k| rot[idx(k)].0)), F4(lanes(|k| rot[idx(k)].1)));
+            (load(gain), re0 * rc + im0 * rs, im0 * rc - re0 * rs)
+        }
+        None => (F4::splat(1.0), re0, im0),
+    };
+    let amp = (re * re + im * im).sqrt();
+    (re, im, rt * m * g * amp, rt * g * dc0)
+}
+
+/// Writes the first `count` lanes of four pixels' results at `j0`.
+#[inline(always)]
+fn write_block(out: &mut ExactOut, j0: usize, count: usize, amplitude: [f32; 4], intensity: [f32; 4], range: [f32; 4], graded: [(u8, f32); 4]) {
+    let chans = [(&mut *out.amplitude, amplitude), (&mut *out.intensity, intensity), (&mut *out.range, range), (&mut *out.confidence, lanes(|k| graded[k].1))];
+    for (o, v) in chans {
+        o[j0..j0 + count].copy_from_slice(&v[..count]);
+    }
+    out.flags[j0..j0 + count].copy_from_slice(&lanes(|k| graded[k].0)[..count]);
+}
+
 crate::simd_fn! {
     /// The exact demodulation of [`Sensor::pixel`] (one light, no tap
     /// defects, no taps written) for the pixels from `start`, four at a
     /// time in SIMD lanes with the same arithmetic: the same bits.
     fn exact_block(s: &Sensor, l: &LightImage, start: usize, out: &mut ExactOut) {
         let cfg = &s.cfg;
-        let rt = cfg.radiometry.electrons_per_unit();
-        let m = cfg.radiometry.demodulation_contrast;
         let e = cfg.radiometry.electrons_per_count;
-        let gains = s.psf.is_none();
         let n = out.range.len();
         let mut j0 = 0;
         while j0 < n {
             let count = (n - j0).min(4);
-            let base = start + j0;
-            // A short group repeats its last pixel.
-            let idx = |k: usize| base + k.min(count - 1);
-            let load = |v: &[f64]| match v.get(base..base + 4) {
-                Some(x) if count == 4 => F4([x[0], x[1], x[2], x[3]]),
-                _ => F4([v[idx(0)], v[idx(1)], v[idx(2)], v[idx(3)]]),
-            };
-            let (mut re0, mut im0, mut dc0) = (load(&l.re), load(&l.im), load(&l.dc));
-            if gains {
-                if let Some(g) = &s.own_gain {
-                    let g = load(g);
-                    (re0, im0, dc0) = (re0 * g, im0 * g, dc0 * g);
-                }
-                if let Some(a) = &s.ambient {
-                    dc0 = dc0 + load(a);
-                }
-            }
-            let (g, re, im) = match &s.fpn {
-                Some((gain, rot)) => {
-                    let (rc, rs) = (F4(lanes(|k| rot[idx(k)].0)), F4(lanes(|k| rot[idx(k)].1)));
-                    (load(gain), re0 * rc + im0 * rs, im0 * rc - re0 * rs)
-                }
-                None => (F4::splat(1.0), re0, im0),
-            };
-            let amp = (re * re + im * im).sqrt();
-            let a = rt * m * g * amp;
-            let b = rt * g * dc0;
+            let (re, im, a, b) = light4(s, l, start + j0, count);
             let amp_counts = a / e;
             let intensity = b / e;
             let p = trig::atan2_4(-im, re);
@@ -440,18 +461,101 @@ crate::simd_fn! {
             let range = F4::select(a.gt(F4::splat(0.0)), crate::profile::C * phi / (2.0 * TAU * s.modulation_hz), F4::splat(0.0));
             let f32s = |v: F4| lanes(|k| v.0[k] as f32);
             let graded: [(u8, f32); 4] = lanes(|k| cfg.confidence.grade(amp_counts.0[k], false, 0.0));
-            let chans = [(&mut *out.amplitude, f32s(amp_counts)), (&mut *out.intensity, f32s(intensity)), (&mut *out.range, f32s(range)), (&mut *out.confidence, lanes(|k| graded[k].1))];
-            if count == 4 {
-                for (o, v) in chans {
-                    o[j0..j0 + 4].copy_from_slice(&v);
-                }
-                out.flags[j0..j0 + 4].copy_from_slice(&lanes(|k| graded[k].0));
-            } else {
-                for (o, v) in chans {
-                    o[j0..j0 + count].copy_from_slice(&v[..count]);
-                }
-                out.flags[j0..j0 + count].copy_from_slice(&lanes(|k| graded[k].0)[..count]);
+            write_block(out, j0, count, f32s(amp_counts), f32s(intensity), f32s(range), graded);
+            j0 += count;
+        }
+    }
+}
+
+crate::simd_fn! {
+    /// [`Sensor::pixel`] with tap defects (one light, no taps written) for
+    /// the pixels from `start`, four at a time in SIMD lanes with the same
+    /// arithmetic; each pixel's random draws come from its own stream in
+    /// the per-pixel order. The same bits.
+    fn noisy_block(s: &Sensor, l: &LightImage, start: usize, seed: u64, frame_index: u64, out: &mut ExactOut) {
+        let cfg = &s.cfg;
+        let e = cfg.radiometry.electrons_per_count;
+        let h = cfg.wiggling.weights();
+        let read2 = cfg.noise.read_noise_e * cfg.noise.read_noise_e;
+        let zero = F4::splat(0.0);
+        let n = out.range.len();
+        let mut j0 = 0;
+        while j0 < n {
+            let count = (n - j0).min(4);
+            let base = start + j0;
+            let (re, im, a, b) = light4(s, l, base, count);
+            // Tap means (taps::tap_means in lanes).
+            let amp = (re * re + im * im).sqrt();
+            let pos = amp.gt(zero);
+            let inv = 1.0 / amp;
+            let (c1, s1) = (F4::select(pos, re * inv, F4::splat(1.0)), F4::select(pos, -im * inv, zero));
+            let (mut ge, mut go) = (c1, s1);
+            if h[0] != 0.0 || h[1] != 0.0 || h[2] != 0.0 {
+                let (c2, s2) = (c1 * c1 - s1 * s1, 2.0 * c1 * s1);
+                let (c3, s3) = (c1 * c2 - s1 * s2, s1 * c2 + c1 * s2);
+                let (c5, s5) = (c3 * c2 - s3 * s2, s3 * c2 + c3 * s2);
+                let (c7, s7) = (c5 * c2 - s5 * s2, s5 * c2 + c5 * s2);
+                ge = ge + (h[0] * c3 + h[1] * c5 + h[2] * c7);
+                go = go + (-h[0] * s3 + h[1] * s5 - h[2] * s7);
             }
+            let mut nk = [(b + a * ge).max(zero), (b + a * go).max(zero), (b - a * ge).max(zero), (b - a * go).max(zero)];
+            if cfg.noise.enabled {
+                // Per pixel, as Sensor::pixel: one normal draw per tap of
+                // their summed variance, or exact Poisson counts and then
+                // read noise where a tap is dim.
+                let mut z = [[0.0f64; 4]; 4];
+                let mut normal_lane = [false; 4];
+                for k in 0..count {
+                    let mut rng = pixel_rng(seed, frame_index, (base + k) as u64);
+                    if cfg.noise.shot && nk.iter().all(|t| t.0[k] >= POISSON_EXACT_BELOW) {
+                        normal_lane[k] = true;
+                        for zj in z.iter_mut() {
+                            zj[k] = normal(&mut rng);
+                        }
+                    } else {
+                        for t in nk.iter_mut() {
+                            let v = t.0[k];
+                            let sh = if cfg.noise.shot { shot(&mut rng, v) } else { v };
+                            t.0[k] = if read2 > 0.0 { sh + read2.sqrt() * normal(&mut rng) } else { sh };
+                        }
+                    }
+                }
+                let m = M4(lanes(|k| if normal_lane[k.min(count - 1)] { u64::MAX } else { 0 }));
+                for (t, zj) in nk.iter_mut().zip(&z) {
+                    let zj = F4(lanes(|k| zj[k.min(count - 1)]));
+                    *t = F4::select(m, *t + (*t + read2).sqrt() * zj, *t);
+                }
+            }
+            let mut saturated = M4([0; 4]);
+            if cfg.saturation.enabled {
+                let fw = F4::splat(cfg.saturation.full_well_e);
+                for t in nk.iter_mut() {
+                    let full = t.ge(fw);
+                    saturated = saturated | full;
+                    *t = F4::select(full, fw, *t);
+                }
+            }
+            let mut counts = nk.map(|t| t / e);
+            if cfg.quantization.enabled {
+                let top = cfg.quantization.max_code();
+                for c in counts.iter_mut() {
+                    // round half up of a non-negative value, by truncation
+                    *c = F4(lanes(|k| ((c.0[k].clamp(0.0, top) + 0.5) as u64) as f64));
+                    saturated = saturated | c.ge(F4::splat(top));
+                }
+            }
+            // Demodulation (taps::demodulate in lanes).
+            let (x, y) = (counts[0] - counts[2], counts[1] - counts[3]);
+            let p = trig::atan2_4(y, x);
+            let phase = F4::select(p.lt(zero), p + TAU, p);
+            let amplitude = 0.5 * (x * x + y * y).sqrt();
+            let offset = 0.25 * (counts[0] + counts[1] + counts[2] + counts[3]);
+            let has = amplitude.gt(zero);
+            let range = F4::select(has, crate::profile::C * phase / (2.0 * TAU * s.modulation_hz), zero);
+            let sigma = if cfg.confidence.enabled { F4(lanes(|k| if has.0[k] != 0 { s.predicted_sigma_m(amplitude.0[k] * e, offset.0[k] * e) } else { 0.0 })) } else { zero };
+            let graded: [(u8, f32); 4] = lanes(|k| cfg.confidence.grade(amplitude.0[k], saturated.0[k] != 0, sigma.0[k]));
+            let f32s = |v: F4| lanes(|k| v.0[k] as f32);
+            write_block(out, j0, count, f32s(amplitude), f32s(offset), f32s(range), graded);
             j0 += count;
         }
     }
@@ -493,5 +597,51 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The four-lane read-out with tap defects writes the bits of the
+    /// per-pixel code: noise (normal and exact-Poisson taps), saturation,
+    /// quantisation, wiggling, confidence, each on its own and together,
+    /// with and without the PSF.
+    #[test]
+    fn noisy_lanes_give_the_bits_of_the_per_pixel_code() {
+        let all = ["noise", "saturation", "quantization", "wiggling"];
+        let mut cases: Vec<Vec<String>> = all.iter().map(|on| all.iter().map(|d| format!("sensor.{d}.enabled={}", d == on)).collect()).collect();
+        cases.push(vec!["sensor.noise.shot=false".into()]);
+        cases.push(vec!["sensor.noise.read_noise_e=0".into(), "sensor.confidence.enabled=false".into()]);
+        cases.push(vec![]);
+        let mut poisson = 0;
+        for psf in ["true", "false"] {
+            for case in &cases {
+                let sets: Vec<String> = case.iter().cloned().chain([format!("sensor.psf.enabled={psf}"), "sensor.ambient.enabled=true".into()]).collect();
+                let profile = crate::profile::CameraProfile::load("sr3000", &sets).unwrap();
+                assert!(profile.sensor.tap_defects(), "{sets:?}");
+                let camera = profile.camera();
+                let s = Sensor::new(&profile.sensor, profile.modulation_hz, &camera);
+                let mut l = LightImage::zeros(camera.width, camera.height);
+                let mut r = rand_pcg::Pcg64Mcg::seed_from_u64(6);
+                for p in 0..camera.len() {
+                    if p % 13 != 0 {
+                        // from a few electrons (Poisson taps) to past the full well
+                        let a = 10f64.powf(r.random_range(-9.0..0.5));
+                        let phi: f64 = r.random_range(0.0..TAU);
+                        (l.re[p], l.im[p]) = (a * phi.cos(), -a * phi.sin());
+                        l.dc[p] = a * r.random_range(1.0..2.0);
+                    }
+                }
+                let out = s.read_out(&l, 9, 3);
+                let staged = s.staged(&l);
+                for p in 0..camera.len() {
+                    let px = s.pixel(&[staged.as_ref()], p, 9, 3);
+                    assert_eq!(
+                        (out.range[p].to_bits(), out.amplitude[p].to_bits(), out.intensity[p].to_bits(), out.confidence[p].to_bits(), out.flags[p]),
+                        (px.range.to_bits(), px.amplitude.to_bits(), px.intensity.to_bits(), px.confidence.to_bits(), px.flags),
+                        "{sets:?} pixel {p}"
+                    );
+                    poisson += usize::from(px.intensity > 0.0 && (px.intensity as f64) * profile.sensor.radiometry.electrons_per_count < POISSON_EXACT_BELOW);
+                }
+            }
+        }
+        assert!(poisson > 1000, "too few dim pixels to exercise the Poisson path: {poisson}");
     }
 }
