@@ -2,6 +2,7 @@
 //! (no file writing), on all cores rayon finds, release build.
 
 use std::path::PathBuf;
+use rayon::prelude::*;
 use std::time::Instant;
 use tofpipe_sim::profile::CameraProfile;
 use tofpipe_sim::render::Renderer;
@@ -22,16 +23,27 @@ pub fn run(scenes: &[PathBuf], camera: &str, sets: &[String], seconds: f64) -> R
         // not) the count varies, so the figure is pixels per second.
         let pixels = r.camera.len() as f64;
         let per_second = if r.profile.sensor.subpixel_n() == 1 { "M primary rays/s" } else { "M pixels/s" };
-        // Warm up, then render frames round-robin over the trajectory.
+        // Warm up, then render frames round-robin over the trajectory: one
+        // at a time (each spread over all threads: the latency of a frame),
+        // and several in flight as `tofpipe render` runs them (throughput).
         let _ = r.render(0, 0).map_err(|e| e.to_string())?;
         let t0 = Instant::now();
         let mut frames = 0usize;
-        while t0.elapsed().as_secs_f64() < seconds {
+        while t0.elapsed().as_secs_f64() < seconds / 2.0 {
             let _ = r.render(frames % n, 0).map_err(|e| e.to_string())?;
             frames += 1;
         }
+        let latency = t0.elapsed().as_secs_f64() / frames as f64;
+        let t0 = Instant::now();
+        let batch = 4 * rayon::current_num_threads();
+        let mut done = 0usize;
+        while t0.elapsed().as_secs_f64() < seconds / 2.0 {
+            (done..done + batch).into_par_iter().try_for_each(|i| r.render(i % n, 0).map(|_| ())).map_err(|e| e.to_string())?;
+            done += batch;
+        }
         let dt = t0.elapsed().as_secs_f64();
-        let fps = frames as f64 / dt;
+        let fps = done as f64 / dt;
+        frames += done;
         // The ray tracing alone (light + truth images), for the breakdown.
         let t1 = Instant::now();
         let mut traced = 0usize;
@@ -42,13 +54,13 @@ pub fn run(scenes: &[PathBuf], camera: &str, sets: &[String], seconds: f64) -> R
         }
         let trace_ms = t1.elapsed().as_secs_f64() * 1e3 / traced as f64;
         out += &format!(
-            "{}: {:.0} frames/s, {:.1} {per_second} ({} frames over the trajectory of {n}; tracing {:.2} ms of {:.2} ms per frame; setup incl. BVH {:.1} ms)\n",
+            "{}: {:.0} frames/s, {:.1} {per_second} ({} frames over the trajectory of {n}, {batch} in flight; one frame at a time {:.2} ms, of which tracing {:.2} ms; setup incl. BVH {:.1} ms)\n",
             path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default(),
             fps,
             fps * pixels / 1e6,
             frames,
+            latency * 1e3,
             trace_ms,
-            1e3 / fps,
             build * 1e3
         );
     }

@@ -38,17 +38,101 @@ pub const NEAR_CLIP_M: f64 = 1e-6;
 /// that culling costs little next to tracing.
 pub const TILE_PX: usize = 8;
 
+/// The hits of a set of rays, one element a ray, as a struct of arrays
+/// (`prim` is [`Hits4::NONE`] where a ray hit nothing).
+#[derive(Debug, Default)]
+struct HitList {
+    t: Vec<f64>,
+    prim: Vec<u32>,
+    point: Vec<DVec3>,
+    normal: Vec<DVec3>,
+}
+
+/// One row of a [`HitList`].
+struct HitRow<'a> {
+    t: &'a mut [f64],
+    prim: &'a mut [u32],
+    point: &'a mut [DVec3],
+    normal: &'a mut [DVec3],
+}
+
+impl HitList {
+    fn with_len(n: usize) -> HitList {
+        HitList { t: vec![0.0; n], prim: vec![Hits4::NONE; n], point: vec![DVec3::ZERO; n], normal: vec![DVec3::ZERO; n] }
+    }
+
+    #[inline(always)]
+    fn get(&self, i: usize) -> Option<Hit> {
+        let prim = self.prim[i];
+        (prim != Hits4::NONE).then(|| Hit { t: self.t[i], point: self.point[i], normal: self.normal[i], prim: prim as usize })
+    }
+
+    /// The whole list as one row.
+    fn row(&mut self) -> HitRow<'_> {
+        HitRow { t: &mut self.t, prim: &mut self.prim, point: &mut self.point, normal: &mut self.normal }
+    }
+
+    /// Rows of `w` elements.
+    fn rows(&mut self, w: usize) -> Vec<Option<HitRow<'_>>> {
+        let (mut t, mut prim, mut point, mut normal) = (&mut self.t[..], &mut self.prim[..], &mut self.point[..], &mut self.normal[..]);
+        let mut v = Vec::with_capacity(t.len() / w.max(1));
+        while !t.is_empty() {
+            let (t0, t1) = std::mem::take(&mut t).split_at_mut(w);
+            let (p0, p1) = std::mem::take(&mut prim).split_at_mut(w);
+            let (q0, q1) = std::mem::take(&mut point).split_at_mut(w);
+            let (n0, n1) = std::mem::take(&mut normal).split_at_mut(w);
+            v.push(Some(HitRow { t: t0, prim: p0, point: q0, normal: n0 }));
+            (t, prim, point, normal) = (t1, p1, q1, n1);
+        }
+        v
+    }
+
+    /// Rows of `w` elements, in parallel.
+    fn par_rows(&mut self, w: usize) -> impl IndexedParallelIterator<Item = HitRow<'_>> {
+        self.t
+            .par_chunks_mut(w)
+            .zip(self.prim.par_chunks_mut(w))
+            .zip(self.point.par_chunks_mut(w))
+            .zip(self.normal.par_chunks_mut(w))
+            .map(|(((t, prim), point), normal)| HitRow { t, prim, point, normal })
+    }
+}
+
+impl HitRow<'_> {
+    #[inline(always)]
+    fn set(&mut self, i: usize, h: Option<Hit>) {
+        match h {
+            Some(h) => (self.t[i], self.prim[i], self.point[i], self.normal[i]) = (h.t, h.prim as u32, h.point, h.normal),
+            None => self.prim[i] = Hits4::NONE,
+        }
+    }
+
+    #[inline(always)]
+    fn set4(&mut self, i: usize, h: &Hits4) {
+        self.set_lanes(i, h, 4);
+    }
+
+    /// The first `n` lanes of `h` at `i..i + n`.
+    #[inline(always)]
+    fn set_lanes(&mut self, i: usize, h: &Hits4, n: usize) {
+        for k in 0..n {
+            (self.t[i + k], self.prim[i + k], self.point[i + k], self.normal[i + k]) = (h.t.0[k], h.prim[k], h.point.lane(k), h.normal.lane(k));
+        }
+    }
+}
+
 crate::simd_fn! {
     /// The hits of one row's rays `rays` (camera frame, turned by `rotm`)
     /// from `o` into `out`: among each tile's culled primitives `culled`
     /// (four rays at a time where four neighbours share a tile), else
     /// through the BVH.
     #[allow(clippy::too_many_arguments)]
-    fn trace_row(geom: &SceneGeometry, culled: Option<&[Vec<(f64, u32)>]>, tiles_x: usize, rays: &[DVec3], rotm: &glam::DMat3, o: DVec3, row: usize, lanes: bool, out: &mut Vec<Option<Hit>>) {
-        out.clear();
+    fn trace_row(geom: &SceneGeometry, culled: Option<&[Vec<(f64, u32)>]>, tiles_x: usize, rays: &[DVec3], rotm: &glam::DMat3, o: DVec3, row: usize, lanes: bool, out: &mut HitRow) {
         let w = rays.len();
         let Some(tiles) = culled else {
-            out.extend(rays.iter().map(|&r| geom.trace(o, *rotm * r, NEAR_CLIP_M, f64::INFINITY)));
+            for (col, &r) in rays.iter().enumerate() {
+                out.set(col, geom.trace(o, *rotm * r, NEAR_CLIP_M, f64::INFINITY));
+            }
             return;
         };
         let tile_row = &tiles[(row / TILE_PX) * tiles_x..];
@@ -57,11 +141,10 @@ crate::simd_fn! {
             let cands = &tile_row[col / TILE_PX];
             if lanes && col + 4 <= w && col / TILE_PX == (col + 3) / TILE_PX {
                 let d = V4::from_lanes([rays[col], rays[col + 1], rays[col + 2], rays[col + 3]]).rotated(rotm);
-                let hits = geom.trace_among4(cands, o, &d, NEAR_CLIP_M, F4::splat(f64::INFINITY));
-                out.extend((0..4).map(|k| hits.lane(k)));
+                out.set4(col, &geom.trace_among4(cands, o, &d, NEAR_CLIP_M, F4::splat(f64::INFINITY)));
                 col += 4;
             } else {
-                out.push(geom.trace_among(cands, o, *rotm * rays[col], NEAR_CLIP_M, f64::INFINITY));
+                out.set(col, geom.trace_among(cands, o, *rotm * rays[col], NEAR_CLIP_M, f64::INFINITY));
                 col += 1;
             }
         }
@@ -124,13 +207,134 @@ unsafe fn assume_written<T>(v: Vec<MaybeUninit<T>>) -> Vec<T> {
     unsafe { Vec::from_raw_parts(v.as_mut_ptr().cast::<T>(), v.len(), v.capacity()) }
 }
 
+/// The camera's own light returned along four rays `d` from their hits
+/// `h`, with the arithmetic of [`Renderer::shade`]: `(hit, re, im, dc)`,
+/// zero in the lanes that hit nothing.
+#[inline(always)]
+fn direct4(geom: &SceneGeometry, h: &Hits4, d: &V4, i0: f64, modulation_hz: f64) -> (M4, F4, F4, F4) {
+    let hit = M4(lanes(|k| if h.prim[k] != Hits4::NONE { u64::MAX } else { 0 }));
+    let rho = F4(lanes(|k| if h.prim[k] != Hits4::NONE { geom.prims[h.prim[k] as usize].albedo } else { 0.0 }));
+    let minus_d = V4 { x: -d.x, y: -d.y, z: -d.z };
+    let cos = h.normal.dot4(&minus_d).max(F4::splat(0.0));
+    let a = rho * i0 * cos / (h.t * h.t);
+    let (sin, cosp) = trig::sin_cos_turns4(modulation_hz * (2.0 * h.t) / crate::profile::C);
+    let zero = F4::splat(0.0);
+    (hit, F4::select(hit, a * cosp, zero), F4::select(hit, a * -sin, zero), F4::select(hit, a, zero))
+}
+
+/// The noise-free range of the direct light of a pixel whose rays summed
+/// to the phasor `(dre, dim)`, with `centre` its centre ray's hit.
+#[inline(always)]
+fn direct_range(centre: Option<Hit>, n2: usize, dre: f64, dim: f64, ambiguity: f64, modulation_hz: f64) -> f32 {
+    match centre {
+        // One ray: the direct phase is that of 2 t exactly.
+        Some(hit) if n2 == 1 => (if hit.t < ambiguity { hit.t } else { hit.t.rem_euclid(ambiguity) }) as f32,
+        _ if dre != 0.0 || dim != 0.0 => sensor::range_of_phase(sensor::phase_of(dre, dim), modulation_hz) as f32,
+        _ => 0.0,
+    }
+}
+
+/// Writes pixel `col`'s truth channels from its centre ray's hit (`dcam`
+/// its direction in the camera frame).
+#[inline(always)]
+fn write_truth(out: &mut RowOut, col: usize, hit: Option<Hit>, dcam: DVec3, labels: &[f32], invm: &glam::DMat3) {
+    let (range, depth, label, nc) = match hit {
+        Some(hit) => (hit.t as f32, (hit.t * dcam.z) as f32, labels[hit.prim], (*invm * hit.normal).as_vec3()),
+        None => (0.0, 0.0, Label::Nothing.code(), glam::Vec3::ZERO),
+    };
+    out.range[col].write(range);
+    out.depth[col].write(depth);
+    out.label[col].write(label);
+    out.normal[0][col].write(nc.x);
+    out.normal[1][col].write(nc.y);
+    out.normal[2][col].write(nc.z);
+}
+
+/// What [`edge_row`] needs of a frame: [`DirectFrame`] with its `rays`
+/// the `n2` sub-pixel rays of each pixel, and the centre rays' hits.
+struct EdgeFrame<'a> {
+    fr: DirectFrame<'a>,
+    centres: &'a HitList,
+    n2: usize,
+    adaptive: bool,
+    height: usize,
+}
+
+/// One row of the light images and direct range.
+struct LightRow<'a> {
+    re: &'a mut [f64],
+    im: &'a mut [f64],
+    dc: &'a mut [f64],
+    range_direct: &'a mut [f32],
+}
+
+/// With `adaptive` sub-pixel rays: whether pixel `(row, col)` sees one
+/// smooth surface (or nothing) at its centre and its four neighbours', so
+/// that its centre ray stands for all its rays.
+#[inline(always)]
+fn smooth(centres: &HitList, w: usize, h: usize, row: usize, col: usize) -> bool {
+    let p = row * w + col;
+    let nb = [row * w + col.saturating_sub(1), row * w + (col + 1).min(w - 1), row.saturating_sub(1) * w + col, (row + 1).min(h - 1) * w + col];
+    let prim = centres.prim[p];
+    if nb.iter().any(|&q| centres.prim[q] != prim) {
+        return false;
+    }
+    if prim == Hits4::NONE {
+        return true;
+    }
+    let t = |q: usize| centres.t[q];
+    let (c, limit) = (t(p), ADAPTIVE_BEND * t(p));
+    (t(nb[0]) - 2.0 * c + t(nb[1])).abs() <= limit && (t(nb[2]) - 2.0 * c + t(nb[3])).abs() <= limit
+}
+
+crate::simd_fn! {
+    /// The second pass of a frame with `n2 > 1` sub-pixel rays and direct
+    /// light only, after [`direct_row`] has lit every pixel from its centre
+    /// ray: the pixels that [`smooth`] does not pass get the sum of their
+    /// rays, traced and shaded four at a time
+    /// ([`SceneGeometry::trace_among4`], [`direct4`]) and summed in ray
+    /// order, with the arithmetic of the per-pixel code: the same bits.
+    fn edge_row(s: &EdgeFrame, row: usize, out: &mut LightRow) {
+        let fr = &s.fr;
+        let w = out.re.len();
+        let n2 = s.n2;
+        let inv_n = 1.0 / n2 as f64;
+        let tile_row = &fr.tiles[(row / TILE_PX) * fr.tiles_x..];
+        for col in 0..w {
+            if s.adaptive && smooth(s.centres, w, s.height, row, col) {
+                continue;
+            }
+            let p = row * w + col;
+            let rays = &fr.rays[p * n2..(p + 1) * n2];
+            let mut acc = [0.0f64; 3];
+            for g0 in (0..n2).step_by(4) {
+                let cnt = (n2 - g0).min(4);
+                let d = V4::from_lanes(lanes(|k| rays[g0 + k.min(cnt - 1)])).rotated(&fr.rotm);
+                let h = fr.geom.trace_among4(&tile_row[col / TILE_PX], fr.o, &d, NEAR_CLIP_M, F4::splat(f64::INFINITY));
+                let (_, re, im, dc) = direct4(fr.geom, &h, &d, fr.i0, fr.modulation_hz);
+                for k in 0..cnt {
+                    acc[0] += re.0[k];
+                    acc[1] += im.0[k];
+                    acc[2] += dc.0[k];
+                }
+            }
+            // As the per-pixel path: (direct + 0 indirect) / n2.
+            out.re[col] = (acc[0] + 0.0) * inv_n;
+            out.im[col] = (acc[1] + 0.0) * inv_n;
+            out.dc[col] = (acc[2] + 0.0) * inv_n;
+            out.range_direct[col] = direct_range(s.centres.get(p), n2, acc[0], acc[1], fr.ambiguity, fr.modulation_hz);
+        }
+    }
+}
+
 crate::simd_fn! {
     /// One row of a frame with one ray per pixel and direct light only,
     /// four pixels at a time: trace ([`SceneGeometry::trace_among4`]),
     /// radiometry and phasor ([`trig::sin_cos_turns4`]) and truth in SIMD
     /// lanes, with the arithmetic of [`Renderer::shade`] and the per-pixel
     /// code, so that it writes the same bits.
-    fn direct_row(fr: &DirectFrame, row: usize, out: &mut RowOut) {
+    fn direct_row(fr: &DirectFrame, row: usize, out: &mut RowOut, hits: Option<&mut HitRow>) {
+        let mut hits = hits;
         let w = out.re.len();
         let rays = &fr.rays[row * w..(row + 1) * w];
         let tile_row = &fr.tiles[(row / TILE_PX) * fr.tiles_x..];
@@ -143,16 +347,14 @@ crate::simd_fn! {
             let dcam = V4::from_lanes([rays[lane_col(0)], rays[lane_col(1)], rays[lane_col(2)], rays[lane_col(3)]]);
             let d = dcam.rotated(&fr.rotm);
             let h = fr.geom.trace_among4(&tile_row[col / TILE_PX], fr.o, &d, NEAR_CLIP_M, F4::splat(f64::INFINITY));
-            let hit = M4(lanes(|k| if h.prim[k] != Hits4::NONE { u64::MAX } else { 0 }));
-            let rho = F4(lanes(|k| if h.prim[k] != Hits4::NONE { fr.geom.prims[h.prim[k] as usize].albedo } else { 0.0 }));
-            let minus_d = V4 { x: -d.x, y: -d.y, z: -d.z };
-            let cos = h.normal.dot4(&minus_d).max(F4::splat(0.0));
-            let a = rho * fr.i0 * cos / (h.t * h.t);
-            let (sin, cosp) = trig::sin_cos_turns4(fr.modulation_hz * (2.0 * h.t) / crate::profile::C);
+            if let Some(hr) = hits.as_deref_mut() {
+                hr.set_lanes(col, &h, end - col);
+            }
+            let (hit, re, im, dc) = direct4(fr.geom, &h, &d, fr.i0, fr.modulation_hz);
             // As the per-pixel path sums them: 0 + direct, + 0 indirect, / 1 ray.
             let zero = F4::splat(0.0);
             let sum = |v: F4| F4::select(hit, ((0.0 + v) + 0.0) * 1.0, zero);
-            let (re, im, dc) = (sum(a * cosp), sum(a * -sin), sum(a));
+            let (re, im, dc) = (sum(re), sum(im), sum(dc));
             let nc = h.normal.rotated(&fr.invm);
             // Truth: zero (label "nothing") where the ray hit nothing.
             let range = F4::select(hit, h.t, zero);
@@ -359,48 +561,38 @@ impl Renderer {
         };
         // The pixel-centre ray's hit of every pixel of a row, four rays at a
         // time where they share a tile.
-        let row_hits = |row: usize, out: &mut Vec<Option<Hit>>| {
+        let row_hits = |row: usize, out: &mut HitRow| {
             let rays = if n2 == 1 { &self.rays[..] } else { &self.centre_rays[..] };
             trace_row(&self.geom, culled.as_deref(), self.tiles_x, &rays[row * w..(row + 1) * w], &rotm, o, row, self.lanes, out)
         };
+        // Direct light only: whole rows in SIMD lanes (below).
+        let lane_path = self.lanes && mp.is_none() && culled.is_some();
         // With sub-pixel rays, every pixel's centre ray first: it gives the
-        // truth and, with `adaptive`, tells the edges from smooth surfaces.
-        let centres: Vec<Option<Hit>> = if n2 > 1 {
-            let rows: Vec<Vec<Option<Hit>>> = (0..h)
-                .into_par_iter()
-                .map(|row| {
-                    let mut v = Vec::with_capacity(w);
-                    row_hits(row, &mut v);
-                    v
-                })
-                .collect();
-            rows.concat()
+        // truth and, with `adaptive`, tells the edges from smooth surfaces
+        // (the SIMD path records them as it goes).
+        let centres = if n2 > 1 && !lane_path {
+            let mut c = HitList::with_len(w * h);
+            c.par_rows(w).enumerate().for_each(|(row, mut out)| row_hits(row, &mut out));
+            c
         } else {
-            Vec::new()
+            HitList::default()
         };
         let adaptive = n2 > 1 && self.profile.sensor.subpixel.adaptive;
-        let smooth = |row: usize, col: usize| -> bool {
-            let at = |r: usize, c: usize| centres[r * w + c];
-            let c = at(row, col);
-            let (l, r) = (at(row, col.saturating_sub(1)), at(row, (col + 1).min(w - 1)));
-            let (u, d) = (at(row.saturating_sub(1), col), at((row + 1).min(h - 1), col));
-            let Some(c) = c else { return [l, r, u, d].iter().all(|x| x.is_none()) };
-            let same = |x: &Option<Hit>| x.is_some_and(|x| x.prim == c.prim);
-            if ![l, r, u, d].iter().all(same) {
-                return false;
-            }
-            let t = |x: Option<Hit>| x.map_or(0.0, |x| x.t);
-            let limit = ADAPTIVE_BEND * c.t;
-            (t(l) - 2.0 * c.t + t(r)).abs() <= limit && (t(u) - 2.0 * c.t + t(d)).abs() <= limit
-        };
         let shade = |hit: &Hit, d: DVec3, key: usize, direct: &mut [f64; 3], indirect: &mut [f64; 3], with_direct: bool| {
             self.shade(o, hit, d, mp.as_ref(), (seed, frame, key as u64), direct, indirect, with_direct)
         };
-        // One ray per pixel and direct light only: whole rows in SIMD lanes.
-        let direct = match (&culled, n2, &mp) {
-            (Some(tiles), 1, None) if self.lanes => Some(DirectFrame { geom: &self.geom, tiles, tiles_x: self.tiles_x, rays: &self.rays, rotm, invm, o, labels: &labels, i0, modulation_hz: f, ambiguity }),
-            _ => None,
+        // Direct light only: whole rows in SIMD lanes. With sub-pixel rays,
+        // every pixel lit from its centre ray first, then the edge pixels
+        // from all their rays.
+        let frame = |tiles, rays| DirectFrame { geom: &self.geom, tiles, tiles_x: self.tiles_x, rays, rotm, invm, o, labels: &labels, i0, modulation_hz: f, ambiguity };
+        let (direct, edges) = match &culled {
+            Some(tiles) if lane_path && n2 == 1 => (Some(frame(tiles, &self.rays)), None),
+            Some(tiles) if lane_path => (Some(frame(tiles, &self.centre_rays)), Some(frame(tiles, &self.rays))),
+            _ => (None, None),
         };
+        // The centre hits the first pass records for the second.
+        let mut lit_centres = if edges.is_some() { HitList::with_len(w * h) } else { HitList::default() };
+        let mut hit_rows: Vec<Option<HitRow>> = if edges.is_some() { lit_centres.rows(w) } else { (0..h).map(|_| None).collect() };
         // Every element of these is written exactly once below (each row
         // loop writes every column of every channel), so they start
         // unwritten rather than zeroed: zeroing them cost 20 % of an ideal
@@ -419,31 +611,39 @@ impl Renderer {
             .zip(nx.par_chunks_mut(w))
             .zip(ny.par_chunks_mut(w))
             .zip(nz.par_chunks_mut(w))
+            .zip(hit_rows.par_iter_mut())
             .enumerate()
-            .for_each(|(row, (((((((((re, im), dc), tr), td), tl), trd), tnx), tny), tnz))| {
+            .for_each_init(HitList::default, |hits, (row, ((((((((((re, im), dc), tr), td), tl), trd), tnx), tny), tnz), hit_row))| {
+                let mut out = RowOut { re, im, dc, range: tr, depth: td, label: tl, range_direct: trd, normal: [tnx, tny, tnz] };
                 if let Some(fr) = &direct {
-                    direct_row(fr, row, &mut RowOut { re, im, dc, range: tr, depth: td, label: tl, range_direct: trd, normal: [tnx, tny, tnz] });
+                    direct_row(fr, row, &mut out, hit_row.as_mut());
                     return;
                 }
-                let mut hits = Vec::new();
                 if n2 == 1 {
-                    row_hits(row, &mut hits);
+                    if hits.t.len() != w {
+                        *hits = HitList::with_len(w);
+                    }
+                    row_hits(row, &mut hits.row());
                 }
                 for col in 0..w {
                     let p = row * w + col;
                     let (mut direct, mut indirect) = ([0.0f64; 3], [0.0f64; 3]);
+                    // A smooth pixel is lit as its centre ray: its direct
+                    // light and range are that ray's, its indirect light the
+                    // mean of all n x n streams from its hit.
+                    let mut lit_by_centre = n2 == 1;
                     let centre_hit = if n2 == 1 {
                         let d = rotm * self.rays[p];
-                        let hit = hits[col];
+                        let hit = hits.get(col);
                         if let Some(hit) = &hit {
                             shade(hit, d, p, &mut direct, &mut indirect, true);
                         }
                         hit
-                    } else if adaptive && smooth(row, col) {
+                    } else if adaptive && smooth(&centres, w, h, row, col) {
                         // One smooth surface: the centre ray's direct light,
                         // and the indirect light of all n x n streams from its
                         // hit.
-                        if let Some(hit) = &centres[p] {
+                        if let Some(hit) = &centres.get(p) {
                             let d = rotm * self.centre_rays[p];
                             shade(hit, d, p * n2, &mut direct, &mut indirect, true);
                             if mp.is_some() {
@@ -451,9 +651,9 @@ impl Renderer {
                                     shade(hit, d, p * n2 + k, &mut direct, &mut indirect, false);
                                 }
                             }
-                            direct = direct.map(|v| v * n2 as f64);
                         }
-                        centres[p]
+                        lit_by_centre = true;
+                        centres.get(p)
                     } else {
                         for k in 0..n2 {
                             let d = rotm * self.rays[p * n2 + k];
@@ -461,37 +661,35 @@ impl Renderer {
                                 shade(hit, d, p * n2 + k, &mut direct, &mut indirect, true);
                             }
                         }
-                        centres[p]
+                        centres.get(p)
                     };
                     let inv_n = 1.0 / n2 as f64;
-                    re[col].write((direct[0] + indirect[0]) * inv_n);
-                    im[col].write((direct[1] + indirect[1]) * inv_n);
-                    dc[col].write((direct[2] + indirect[2]) * inv_n);
-                    let (dre, dim) = (direct[0], direct[1]);
-                    trd[col].write(match centre_hit {
-                        // One ray: the direct phase is that of 2 t exactly.
-                        Some(hit) if n2 == 1 => (if hit.t < ambiguity { hit.t } else { hit.t.rem_euclid(ambiguity) }) as f32,
-                        _ if dre != 0.0 || dim != 0.0 => sensor::range_of_phase(sensor::phase_of(dre, dim), f) as f32,
-                        _ => 0.0,
-                    });
-                    let dcam = self.centre_rays[p];
+                    let light = |k: usize| if lit_by_centre && n2 > 1 { direct[k] + indirect[k] * inv_n } else { (direct[k] + indirect[k]) * inv_n };
+                    out.re[col].write(light(0));
+                    out.im[col].write(light(1));
+                    out.dc[col].write(light(2));
+                    out.range_direct[col].write(direct_range(centre_hit, if lit_by_centre { 1 } else { n2 }, direct[0], direct[1], ambiguity, f));
                     // With sub-pixel rays the truth is that of the pixel centre.
-                    let (range, depth, label, nc) = match centre_hit {
-                        Some(hit) => (hit.t as f32, (hit.t * dcam.z) as f32, labels[hit.prim], (invm * hit.normal).as_vec3()),
-                        None => (0.0, 0.0, Label::Nothing.code(), glam::Vec3::ZERO),
-                    };
-                    tr[col].write(range);
-                    td[col].write(depth);
-                    tl[col].write(label);
-                    tnx[col].write(nc.x);
-                    tny[col].write(nc.y);
-                    tnz[col].write(nc.z);
+                    write_truth(&mut out, col, centre_hit, self.centre_rays[p], &labels, &invm);
                 }
             });
         // SAFETY: the row loops above wrote every element (all columns of
         // all rows, every channel, in both branches).
         let [range, depth, label, range_direct, nx, ny, nz] = t_b.map(|v| unsafe { assume_written(v) });
-        let light = LightImage { width: w, height: h, re: unsafe { assume_written(re_b) }, im: unsafe { assume_written(im_b) }, dc: unsafe { assume_written(dc_b) } };
+        let mut light = LightImage { width: w, height: h, re: unsafe { assume_written(re_b) }, im: unsafe { assume_written(im_b) }, dc: unsafe { assume_written(dc_b) } };
+        let mut range_direct = range_direct;
+        if let Some(fr) = edges {
+            drop(hit_rows);
+            let ef = EdgeFrame { fr, centres: &lit_centres, n2, adaptive, height: h };
+            light
+                .re
+                .par_chunks_mut(w)
+                .zip(light.im.par_chunks_mut(w))
+                .zip(light.dc.par_chunks_mut(w))
+                .zip(range_direct.par_chunks_mut(w))
+                .enumerate()
+                .for_each(|(row, (((re, im), dc), range_direct))| edge_row(&ef, row, &mut LightRow { re, im, dc, range_direct }));
+        }
         (light, TruthImages { range, depth, label, range_direct, normal: [nx, ny, nz] })
     }
 

@@ -58,6 +58,8 @@ fn simd_lanes_give_the_bits_of_one_ray_at_a_time() {
         ("obstacle_box", "ideal", &[][..]),
         ("obstacle_blocking", "ideal", &[][..]),
         ("t_junction", "sr3000", &["sensor.multipath.enabled=false"][..]),
+        // every pixel supersampled, 9 rays: a short last group of lanes
+        ("obstacle_box", "sr3000", &["sensor.multipath.enabled=false", "sensor.subpixel.adaptive=false", "sensor.subpixel.n=3"][..]),
     ] {
         let mut r = renderer(scene, camera, sets);
         for k in (0..r.len()).step_by(7) {

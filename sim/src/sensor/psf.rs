@@ -655,16 +655,24 @@ impl TailLobe {
     fn splat_y(&self, xs: &[f64], by: usize, row: &mut [Cx], phasor: bool) {
         let nbx = self.into_x.len();
         let (c0, c1) = if phasor { (0, nbx) } else { (2 * nbx, 0) };
-        for (bx, o) in row[..nbx].iter_mut().enumerate() {
-            let (mut a, mut b) = (0.0, 0.0);
+        let mut acc = [[0.0f64; 2]; 256];
+        for chunk in (0..nbx).step_by(acc.len()) {
+            let len = (nbx - chunk).min(acc.len());
+            let acc = &mut acc[..len];
+            acc.fill([0.0; 2]);
             for &(y, wy) in &self.into_y[by] {
                 let r = &xs[y * 3 * nbx..(y + 1) * 3 * nbx];
-                a += wy * r[c0 + bx];
-                if phasor {
-                    b += wy * r[c1 + bx];
+                let (ra, rb) = (&r[c0 + chunk..c0 + chunk + len], &r[c1 + chunk..c1 + chunk + len]);
+                for ((a, &va), &vb) in acc.iter_mut().zip(ra).zip(rb) {
+                    a[0] += wy * va;
+                    if phasor {
+                        a[1] += wy * vb;
+                    }
                 }
             }
-            *o = Cx::new(a as f32, b as f32);
+            for (o, a) in row[chunk..chunk + len].iter_mut().zip(acc.iter()) {
+                *o = Cx::new(a[0] as f32, a[1] as f32);
+            }
         }
     }
 

@@ -328,8 +328,8 @@ impl Sensor {
         if cfg.quantization.enabled {
             let top = cfg.quantization.max_code();
             for c in counts.iter_mut() {
-                // round half up of a non-negative value, by truncation
-                *c = ((c.clamp(0.0, top) + 0.5) as u64) as f64;
+                // round half up of a non-negative value
+                *c = (c.clamp(0.0, top) + 0.5).floor();
                 if *c >= top {
                     saturated = true;
                 }
@@ -539,8 +539,8 @@ crate::simd_fn! {
             if cfg.quantization.enabled {
                 let top = cfg.quantization.max_code();
                 for c in counts.iter_mut() {
-                    // round half up of a non-negative value, by truncation
-                    *c = F4(lanes(|k| ((c.0[k].clamp(0.0, top) + 0.5) as u64) as f64));
+                    // round half up of a non-negative value
+                    *c = F4(lanes(|k| (c.0[k].clamp(0.0, top) + 0.5).floor()));
                     saturated = saturated | c.ge(F4::splat(top));
                 }
             }
