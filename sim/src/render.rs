@@ -61,6 +61,12 @@ impl HitList {
         HitList { t: vec![0.0; n], prim: vec![Hits4::NONE; n], point: vec![DVec3::ZERO; n], normal: vec![DVec3::ZERO; n] }
     }
 
+    /// Ray parameters and primitives only (no points, no normals: [`HitList::get`]
+    /// must not be asked for a hit).
+    fn lean(n: usize) -> HitList {
+        HitList { t: vec![0.0; n], prim: vec![Hits4::NONE; n], point: Vec::new(), normal: Vec::new() }
+    }
+
     #[inline(always)]
     fn get(&self, i: usize) -> Option<Hit> {
         let prim = self.prim[i];
@@ -75,12 +81,13 @@ impl HitList {
     /// Rows of `w` elements.
     fn rows(&mut self, w: usize) -> Vec<Option<HitRow<'_>>> {
         let (mut t, mut prim, mut point, mut normal) = (&mut self.t[..], &mut self.prim[..], &mut self.point[..], &mut self.normal[..]);
+        let wp = if point.is_empty() { 0 } else { w };
         let mut v = Vec::with_capacity(t.len() / w.max(1));
         while !t.is_empty() {
             let (t0, t1) = std::mem::take(&mut t).split_at_mut(w);
             let (p0, p1) = std::mem::take(&mut prim).split_at_mut(w);
-            let (q0, q1) = std::mem::take(&mut point).split_at_mut(w);
-            let (n0, n1) = std::mem::take(&mut normal).split_at_mut(w);
+            let (q0, q1) = std::mem::take(&mut point).split_at_mut(wp);
+            let (n0, n1) = std::mem::take(&mut normal).split_at_mut(wp);
             v.push(Some(HitRow { t: t0, prim: p0, point: q0, normal: n0 }));
             (t, prim, point, normal) = (t1, p1, q1, n1);
         }
@@ -115,6 +122,12 @@ impl HitRow<'_> {
     /// The first `n` lanes of `h` at `i..i + n`.
     #[inline(always)]
     fn set_lanes(&mut self, i: usize, h: &Hits4, n: usize) {
+        if self.point.is_empty() {
+            for k in 0..n {
+                (self.t[i + k], self.prim[i + k]) = (h.t.0[k], h.prim[k]);
+            }
+            return;
+        }
         for k in 0..n {
             (self.t[i + k], self.prim[i + k], self.point[i + k], self.normal[i + k]) = (h.t.0[k], h.prim[k], h.point.lane(k), h.normal.lane(k));
         }
@@ -322,7 +335,8 @@ crate::simd_fn! {
             out.re[col] = (acc[0] + 0.0) * inv_n;
             out.im[col] = (acc[1] + 0.0) * inv_n;
             out.dc[col] = (acc[2] + 0.0) * inv_n;
-            out.range_direct[col] = direct_range(s.centres.get(p), n2, acc[0], acc[1], fr.ambiguity, fr.modulation_hz);
+            // (n2 > 1: the centre hit does not enter)
+            out.range_direct[col] = direct_range(None, n2, acc[0], acc[1], fr.ambiguity, fr.modulation_hz);
         }
     }
 }
@@ -591,7 +605,7 @@ impl Renderer {
             _ => (None, None),
         };
         // The centre hits the first pass records for the second.
-        let mut lit_centres = if edges.is_some() { HitList::with_len(w * h) } else { HitList::default() };
+        let mut lit_centres = if edges.is_some() { HitList::lean(w * h) } else { HitList::default() };
         let mut hit_rows: Vec<Option<HitRow>> = if edges.is_some() { lit_centres.rows(w) } else { (0..h).map(|_| None).collect() };
         // Every element of these is written exactly once below (each row
         // loop writes every column of every channel), so they start
