@@ -31,13 +31,29 @@
 //! `lost = sum_q X(q) sum_l w_l(q) (1 - sum_{p in image} K_l(p - q))`
 //! ([`PsfStats`]).
 //!
-//! Computation: since `w_l` is affine in `rho^2`, the scattered light is
-//! `K_a * X + K_b * (rho^2 X)` with `K_a = sum_l weight_l K_l` and
-//! `K_b = sum_l (weight_edge_l - weight_l) K_l`: two space-invariant
-//! convolutions however many lobes, done by FFT on an image padded to at
-//! least `(2W - 1) x (2H - 1)` (exact linear convolution, no wrap-around).
-//! The real kernels commute with packing two real images into one complex
-//! one: three forward and two inverse 2-D FFTs per frame, O(N log N).
+//! Computation, O(N) and O(N log N):
+//!
+//! - `core`: `K_core * (w_core X)` directly, as two passes of the
+//!   one-axis Gaussian (separable), truncated to `|dx|, |dy| <=
+//!   ceil(5 s)` and normalised over that square
+//!   ([`GAUSSIAN_RADIUS_SIGMAS`]).
+//! - `tail`: on bins of `b x b` pixels ([`tail_bin`]: `b = 2` for the
+//!   sr3000's 15 px tail, 1 below 15 px). Each pixel's light `w_tail X` is
+//!   splatted onto the four nearest bin centres with linear weights
+//!   ([`tent`]; they keep its light and its centroid), scattered between
+//!   bin centres by the bin kernel ([`binned_value`]: `b^2 K` sampled at
+//!   the centres, less `v/2` times its Laplacian to undo the blur of the
+//!   splatting and spreading, `v` = [`blur_variance`]), and spread back
+//!   with the same weights. The bin-to-bin scattering is one linear
+//!   convolution by FFT on the bin grid padded to at least
+//!   `(2 W/b - 1) x (2 H/b - 1)` (no wrap-around), re + i im packed in one
+//!   complex transform and dc in another: two forward and two inverse 2-D
+//!   FFTs of a quarter of the image. Against the same tail at full
+//!   resolution the binned one is within 0.6 % of the tail's light at
+//!   every pixel of a pipe-like image (test
+//!   `binned_tail_matches_the_full_resolution_tail`); `h(p, q)` of the
+//!   binned operator is [`PsfModel::kernel`], and the bookkeeping above
+//!   holds for it exactly.
 //!
 //! | key | unit | default | source |
 //! |---|---|---|---|
@@ -754,6 +770,7 @@ impl PsfModel {
 
     /// The same with the tail on bins of `b x b` pixels (`b` divides `w`
     /// and `h`; 1 is full resolution).
+    #[allow(clippy::manual_is_multiple_of)] // is_multiple_of is newer than rust-version
     pub fn with_tail_bin(cfg: &Psf, w: usize, h: usize, cx: f64, cy: f64, b: usize) -> PsfModel {
         assert!(b >= 1 && w % b == 0 && h % b == 0, "tail bin {b} does not divide {w} x {h}");
         let core_k = Kernel::new(Shape::Gaussian, cfg.core.width_px);

@@ -566,6 +566,22 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
 
+    /// Reads out `l` and checks every pixel's outputs, bit for bit, against
+    /// [`Sensor::pixel`]; returns the intensities.
+    fn same_bits_as_per_pixel(s: &Sensor, l: &LightImage, seed: u64, frame: u64, what: &str) -> Vec<f32> {
+        let out = s.read_out(l, seed, frame);
+        let staged = s.staged(l);
+        for p in 0..out.range.len() {
+            let px = s.pixel(&[staged.as_ref()], p, seed, frame);
+            assert_eq!(
+                (out.range[p].to_bits(), out.amplitude[p].to_bits(), out.intensity[p].to_bits(), out.confidence[p].to_bits(), out.flags[p]),
+                (px.range.to_bits(), px.amplitude.to_bits(), px.intensity.to_bits(), px.confidence.to_bits(), px.flags),
+                "{what} pixel {p}"
+            );
+        }
+        out.intensity
+    }
+
     /// The four-lane exact demodulation writes the bits of the per-pixel
     /// code, with every image-space gain and the fixed pattern on, with and
     /// without the PSF (which moves the gains before the pixel stage).
@@ -586,16 +602,7 @@ mod tests {
                     l.dc[p] = l.re[p].hypot(l.im[p]) * 1.5;
                 }
             }
-            let out = s.read_out(&l, 1, 0);
-            let staged = s.staged(&l);
-            for p in 0..camera.len() {
-                let px = s.pixel(&[staged.as_ref()], p, 1, 0);
-                assert_eq!(
-                    (out.range[p].to_bits(), out.amplitude[p].to_bits(), out.intensity[p].to_bits(), out.confidence[p].to_bits(), out.flags[p]),
-                    (px.range.to_bits(), px.amplitude.to_bits(), px.intensity.to_bits(), px.confidence.to_bits(), px.flags),
-                    "psf {psf} pixel {p}"
-                );
-            }
+            same_bits_as_per_pixel(&s, &l, 1, 0, &format!("psf {psf}"));
         }
     }
 
@@ -629,17 +636,9 @@ mod tests {
                         l.dc[p] = a * r.random_range(1.0..2.0);
                     }
                 }
-                let out = s.read_out(&l, 9, 3);
-                let staged = s.staged(&l);
-                for p in 0..camera.len() {
-                    let px = s.pixel(&[staged.as_ref()], p, 9, 3);
-                    assert_eq!(
-                        (out.range[p].to_bits(), out.amplitude[p].to_bits(), out.intensity[p].to_bits(), out.confidence[p].to_bits(), out.flags[p]),
-                        (px.range.to_bits(), px.amplitude.to_bits(), px.intensity.to_bits(), px.confidence.to_bits(), px.flags),
-                        "{sets:?} pixel {p}"
-                    );
-                    poisson += usize::from(px.intensity > 0.0 && (px.intensity as f64) * profile.sensor.radiometry.electrons_per_count < POISSON_EXACT_BELOW);
-                }
+                let intensity = same_bits_as_per_pixel(&s, &l, 9, 3, &format!("{sets:?}"));
+                let e = profile.sensor.radiometry.electrons_per_count;
+                poisson += intensity.iter().filter(|&&i| i > 0.0 && i as f64 * e < POISSON_EXACT_BELOW).count();
             }
         }
         assert!(poisson > 1000, "too few dim pixels to exercise the Poisson path: {poisson}");

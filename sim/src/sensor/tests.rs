@@ -725,9 +725,9 @@ fn binned_psf_equals_its_direct_sum_and_keeps_energy() {
     for (c, (x, y)) in [(&l.re, &m.re), (&l.im, &m.im), (&l.dc, &m.dc)].into_iter().enumerate() {
         let scale = x.iter().fold(0.0f64, |s, v| s.max(v.abs()));
         let mut lost = 0.0;
-        for q in 0..w * h {
+        for (q, xq) in x.iter().enumerate() {
             let landed: f64 = (0..w * h).map(|p| model.kernel((p % w, p / w), (q % w, q / w))).sum();
-            lost += (model.scattered_fraction(q) - landed) * x[q];
+            lost += (model.scattered_fraction(q) - landed) * xq;
         }
         for p in 0..w * h {
             let direct: f64 = (1.0 - model.scattered_fraction(p)) * x[p]
