@@ -733,7 +733,15 @@ impl Renderer {
     }
 
     /// Renders frame `index` into channels plus truth.
+    ///
+    /// The frame runs inside the thread pool: called from a thread outside
+    /// it, each of the frame's parallel phases would otherwise be handed to
+    /// the pool while the caller sleeps, a round trip per phase.
     pub fn render(&self, index: usize, seed: u64) -> Result<Rendered> {
+        rayon::scope(|_| self.render_in_pool(index, seed))
+    }
+
+    fn render_in_pool(&self, index: usize, seed: u64) -> Result<Rendered> {
         let pose = self.pose(index)?;
         let (light, t) = self.render_light(&pose, seed, index as u64 * 4);
         let out = if self.profile.sensor.motion.enabled && self.profile.sensor.motion.tap_spacing_s > 0.0 && self.poses.len() > 1 {
