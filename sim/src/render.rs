@@ -342,11 +342,13 @@ crate::simd_fn! {
 }
 
 crate::simd_fn! {
-    /// One row of a frame with one ray per pixel and direct light only,
-    /// four pixels at a time: trace ([`SceneGeometry::trace_among4`]),
-    /// radiometry and phasor ([`trig::sin_cos_turns4`]) and truth in SIMD
-    /// lanes, with the arithmetic of [`Renderer::shade`] and the per-pixel
-    /// code, so that it writes the same bits.
+    /// One row of a frame with one ray per pixel (`fr.rays`: with sub-pixel
+    /// rays, the centre rays) and direct light only, four pixels at a time:
+    /// trace ([`SceneGeometry::trace_among4`]), radiometry and phasor
+    /// ([`trig::sin_cos_turns4`]) and truth in SIMD lanes, with the
+    /// arithmetic of [`Renderer::shade`] and the per-pixel code, so that it
+    /// writes the same bits. The hits go to `hits` too, where given (for
+    /// [`edge_row`]).
     fn direct_row(fr: &DirectFrame, row: usize, out: &mut RowOut, hits: Option<&mut HitRow>) {
         let mut hits = hits;
         let w = out.re.len();

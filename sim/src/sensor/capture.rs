@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 /// their four neighbours' differs in surface (or in hit / miss), or whose
 /// range bends by more than [`ADAPTIVE_BEND`] of itself between the
 /// neighbours (a jump within one surface). A pixel elsewhere sees one smooth
-/// surface and takes its centre ray's light, the midpoint rule of the same
+/// surface and takes its centre ray's light and direct range, the midpoint rule of the same
 /// pixel-area integral whose composite form the n x n grid is (their
 /// difference: `tests/tests/mixed_pixels.rs`). Features smaller than a pixel
 /// that no centre ray hits are missed.
