@@ -1,4 +1,5 @@
-//! `tofpipe bench`: frames per second and rays per second of the renderer
+//! `tofpipe bench`: frames per second (frames in flight, as `render` runs
+//! them) and one-frame latency of the renderer
 //! (no file writing), on all cores rayon finds, release build.
 
 use std::path::PathBuf;

@@ -135,7 +135,7 @@ enum Command {
         #[arg(long)]
         like_for_like: bool,
     },
-    /// Measure rendering speed (frames and rays per second, no file writing).
+    /// Measure rendering speed, no file writing: frames per second with frames in flight as `render` runs them, and the latency of one frame at a time.
     Bench {
         /// Scenes to measure (default: scenes/straight.toml and scenes/network.toml).
         #[arg(long)]

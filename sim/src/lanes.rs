@@ -3,7 +3,7 @@
 //! [`F4`] is a plain `[f64; 4]` whose operations are lane-by-lane loops
 //! that the compiler turns into SIMD instructions: two SSE2 instructions
 //! per operation on baseline x86-64, one AVX instruction inside functions
-//! compiled for AVX (see [`simd_dispatch`]). Every operation is the IEEE
+//! compiled for AVX (see `simd_fn!`). Every operation is the IEEE
 //! operation of the scalar code, in the same order, and the compiler never
 //! fuses a multiply and an add, so a lane computes the same bits as the
 //! scalar code it mirrors, on every CPU.

@@ -30,7 +30,7 @@ const ATAN_P: [f64; 10] = [
 
 /// `atan2(y, x)` for finite `y, x` (either may be zero), in `[-pi, pi]`:
 /// octant reduction to `t in [0, 1]`, `atan t = pi/4 + atan((t - 1)/(t + 1))`
-/// above `tan(pi/8)`, then [`ATAN_P`]. Within one ulp of the result of the
+/// above `tan(pi/8)`, then a polynomial (`ATAN_P`). Within one ulp of the result of the
 /// library's (test below).
 #[inline]
 pub fn atan2(y: f64, x: f64) -> f64 {
