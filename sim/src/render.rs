@@ -79,7 +79,7 @@ impl HitList {
     }
 
     /// Rows of `w` elements.
-    fn rows(&mut self, w: usize) -> Vec<Option<HitRow<'_>>> {
+    fn rows(&mut self, w: usize) -> Vec<HitRow<'_>> {
         let (mut t, mut prim, mut point, mut normal) = (&mut self.t[..], &mut self.prim[..], &mut self.point[..], &mut self.normal[..]);
         let wp = if point.is_empty() { 0 } else { w };
         let mut v = Vec::with_capacity(t.len() / w.max(1));
@@ -88,20 +88,10 @@ impl HitList {
             let (p0, p1) = std::mem::take(&mut prim).split_at_mut(w);
             let (q0, q1) = std::mem::take(&mut point).split_at_mut(wp);
             let (n0, n1) = std::mem::take(&mut normal).split_at_mut(wp);
-            v.push(Some(HitRow { t: t0, prim: p0, point: q0, normal: n0 }));
+            v.push(HitRow { t: t0, prim: p0, point: q0, normal: n0 });
             (t, prim, point, normal) = (t1, p1, q1, n1);
         }
         v
-    }
-
-    /// Rows of `w` elements, in parallel.
-    fn par_rows(&mut self, w: usize) -> impl IndexedParallelIterator<Item = HitRow<'_>> {
-        self.t
-            .par_chunks_mut(w)
-            .zip(self.prim.par_chunks_mut(w))
-            .zip(self.point.par_chunks_mut(w))
-            .zip(self.normal.par_chunks_mut(w))
-            .map(|(((t, prim), point), normal)| HitRow { t, prim, point, normal })
     }
 }
 
@@ -588,7 +578,7 @@ impl Renderer {
         // (the SIMD path records them as it goes).
         let centres = if n2 > 1 && !lane_path {
             let mut c = HitList::with_len(w * h);
-            c.par_rows(w).enumerate().for_each(|(row, mut out)| row_hits(row, &mut out));
+            c.rows(w).into_par_iter().enumerate().for_each(|(row, mut out)| row_hits(row, &mut out));
             c
         } else {
             HitList::default()
@@ -608,7 +598,7 @@ impl Renderer {
         };
         // The centre hits the first pass records for the second.
         let mut lit_centres = if edges.is_some() { HitList::lean(w * h) } else { HitList::default() };
-        let mut hit_rows: Vec<Option<HitRow>> = if edges.is_some() { lit_centres.rows(w) } else { (0..h).map(|_| None).collect() };
+        let mut hit_rows: Vec<Option<HitRow>> = if edges.is_some() { lit_centres.rows(w).into_iter().map(Some).collect() } else { (0..h).map(|_| None).collect() };
         // Every element of these is written exactly once below (each row
         // loop writes every column of every channel), so they start
         // unwritten rather than zeroed: zeroing them cost 20 % of an ideal
