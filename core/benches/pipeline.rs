@@ -22,11 +22,7 @@ fn bench(c: &mut Criterion) {
     let u = axis.direction();
     let scene = SynthScene {
         pipe: PipeModel::cylinder(axis),
-        branch: Some(Branch {
-            origin: axis.origin() + u * 1.2,
-            direction: (DVec3::X - u * u.x).normalize(),
-            radius: 0.2,
-        }),
+        branch: Some(Branch { origin: axis.origin() + u * 1.2, direction: (DVec3::X - u * u.x).normalize(), radius: 0.2 }),
         end_wall_h: None,
         albedo: 0.5,
     };

@@ -115,16 +115,11 @@ impl CameraModel {
     /// Checks that the parameters describe a camera.
     pub fn validate(&self) -> Result<()> {
         if self.width == 0 || self.height == 0 {
-            return Err(CoreError::Camera(format!(
-                "image size {} x {} must be positive",
-                self.width, self.height
-            )));
+            return Err(CoreError::Camera(format!("image size {} x {} must be positive", self.width, self.height)));
         }
         for (name, v) in [("fx", self.fx), ("fy", self.fy)] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(CoreError::Camera(format!(
-                    "{name} = {v} must be a positive focal length in pixels"
-                )));
+                return Err(CoreError::Camera(format!("{name} = {v} must be a positive focal length in pixels")));
             }
         }
         for (name, v) in [("cx", self.cx), ("cy", self.cy)] {
@@ -147,10 +142,7 @@ impl CameraModel {
 
     /// Horizontal and vertical field of view in radians, edge to edge.
     pub fn fov_rad(&self) -> (f64, f64) {
-        (
-            2.0 * (self.width as f64 / 2.0 / self.fx).atan(),
-            2.0 * (self.height as f64 / 2.0 / self.fy).atan(),
-        )
+        (2.0 * (self.width as f64 / 2.0 / self.fx).atan(), 2.0 * (self.height as f64 / 2.0 / self.fy).atan())
     }
 
     /// Unit ray direction (camera frame) through image point `(u, v)`.

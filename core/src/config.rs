@@ -148,11 +148,7 @@ pub struct FilterConfig {
 
 impl Default for FilterConfig {
     fn default() -> Self {
-        FilterConfig {
-            smoothing: false,
-            jump_edges: true,
-            jump_edge_angle_deg: 5.0,
-        }
+        FilterConfig { smoothing: false, jump_edges: true, jump_edge_angle_deg: 5.0 }
     }
 }
 
@@ -368,10 +364,8 @@ impl NavConfig {
 
     /// Parses a TOML configuration; `path` only names it in errors.
     pub fn from_toml_str(text: &str, path: &Path) -> Result<NavConfig> {
-        let cfg: NavConfig = toml::from_str(text).map_err(|e| CoreError::Config {
-            path: path.to_path_buf(),
-            message: e.to_string().trim_end().to_string(),
-        })?;
+        let cfg: NavConfig = toml::from_str(text)
+            .map_err(|e| CoreError::Config { path: path.to_path_buf(), message: e.to_string().trim_end().to_string() })?;
         cfg.validate_at(path)?;
         Ok(cfg)
     }
@@ -388,23 +382,12 @@ impl NavConfig {
     }
 
     fn validate_at(&self, path: &Path) -> Result<()> {
-        let bad = |field: &str, why: &str| CoreError::Config {
-            path: PathBuf::from(path),
-            message: format!("{field}: {why}"),
-        };
+        let bad = |field: &str, why: &str| CoreError::Config { path: PathBuf::from(path), message: format!("{field}: {why}") };
         let positive = |field: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(bad(field, &format!("{v} must be a positive number")))
-            }
+            if v.is_finite() && v > 0.0 { Ok(()) } else { Err(bad(field, &format!("{v} must be a positive number"))) }
         };
         let non_negative = |field: &str, v: f64| {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(bad(field, &format!("{v} must be zero or positive")))
-            }
+            if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(bad(field, &format!("{v} must be zero or positive"))) }
         };
         let g = &self.gating;
         positive("gating.amplitude_per_count", g.amplitude_per_count)?;
@@ -416,10 +399,7 @@ impl NavConfig {
         }
         let f = &self.filters;
         if !(f.jump_edge_angle_deg > 0.0 && f.jump_edge_angle_deg < 90.0) {
-            return Err(bad(
-                "filters.jump_edge_angle_deg",
-                &format!("{} must lie in (0, 90)", f.jump_edge_angle_deg),
-            ));
+            return Err(bad("filters.jump_edge_angle_deg", &format!("{} must lie in (0, 90)", f.jump_edge_angle_deg)));
         }
         let fit = &self.fit;
         positive("fit.outlier_threshold_m", fit.outlier_threshold_m)?;
@@ -513,9 +493,7 @@ mod tests {
     #[test]
     fn toml_unknown_field_names_file_line_and_field() {
         let text = "[fit]\noutlier_threshold_m = 0.1\nouter_threshold = 3\n";
-        let e = NavConfig::from_toml_str(text, Path::new("nav.toml"))
-            .unwrap_err()
-            .to_string();
+        let e = NavConfig::from_toml_str(text, Path::new("nav.toml")).unwrap_err().to_string();
         assert!(e.starts_with("nav.toml: "), "{e}");
         assert!(e.contains("line 3"), "{e}");
         assert!(e.contains("outer_threshold"), "{e}");
@@ -524,9 +502,7 @@ mod tests {
     #[test]
     fn invalid_values_are_rejected_with_the_field() {
         let text = "[gating]\nfit_subsample = 0\n";
-        let e = NavConfig::from_toml_str(text, Path::new("a.toml"))
-            .unwrap_err()
-            .to_string();
+        let e = NavConfig::from_toml_str(text, Path::new("a.toml")).unwrap_err().to_string();
         assert_eq!(e, "a.toml: gating.fit_subsample: must be at least 1");
         let mut c = NavConfig::default();
         c.fit.outlier_threshold_m = -0.1;

@@ -89,10 +89,7 @@ pub struct Pose {
 
 impl Pose {
     pub fn from_glam(position: glam::DVec3, rotation: glam::DQuat) -> Self {
-        Pose {
-            position: position.to_array(),
-            rotation_xyzw: rotation.to_array(),
-        }
+        Pose { position: position.to_array(), rotation_xyzw: rotation.to_array() }
     }
     pub fn position(&self) -> glam::DVec3 {
         glam::DVec3::from_array(self.position)
@@ -189,29 +186,17 @@ impl Dataset {
     pub fn open(dir: &Path) -> Result<Dataset> {
         let path = dir.join("dataset.json");
         let text = std::fs::read_to_string(&path).map_err(|e| CoreError::io(&path, e))?;
-        let meta: DatasetMeta = serde_json::from_str(&text).map_err(|e| CoreError::Json {
-            path: path.clone(),
-            message: e.to_string(),
-        })?;
+        let meta: DatasetMeta = serde_json::from_str(&text).map_err(|e| CoreError::Json { path: path.clone(), message: e.to_string() })?;
         if meta.format != FORMAT {
-            return Err(CoreError::Invalid {
-                path,
-                message: format!("format is {:?}, expected {FORMAT:?}", meta.format),
-            });
+            return Err(CoreError::Invalid { path, message: format!("format is {:?}, expected {FORMAT:?}", meta.format) });
         }
         if meta.version > VERSION {
             return Err(CoreError::Invalid {
                 path,
-                message: format!(
-                    "version {} is newer than this build reads (up to {VERSION})",
-                    meta.version
-                ),
+                message: format!("version {} is newer than this build reads (up to {VERSION})", meta.version),
             });
         }
-        Ok(Dataset {
-            dir: dir.to_path_buf(),
-            meta,
-        })
+        Ok(Dataset { dir: dir.to_path_buf(), meta })
     }
 
     pub fn len(&self) -> usize {

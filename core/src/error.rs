@@ -27,12 +27,7 @@ pub enum CoreError {
     MissingChannel(String),
     /// Two images that must have the same size do not.
     #[error("size mismatch: expected {expected_w} x {expected_h}, got {got_w} x {got_h}")]
-    SizeMismatch {
-        expected_w: usize,
-        expected_h: usize,
-        got_w: usize,
-        got_h: usize,
-    },
+    SizeMismatch { expected_w: usize, expected_h: usize, got_w: usize, got_h: usize },
     /// Camera parameters that cannot describe a camera.
     #[error("invalid camera model: {0}")]
     Camera(String),
@@ -42,19 +37,12 @@ pub enum CoreError {
     Config { path: PathBuf, message: String },
     /// A MESA text export that does not have the expected layout.
     #[error("{path}:{line}: {message}")]
-    Mesa {
-        path: PathBuf,
-        line: usize,
-        message: String,
-    },
+    Mesa { path: PathBuf, line: usize, message: String },
 }
 
 impl CoreError {
     pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        CoreError::Io {
-            path: path.into(),
-            source,
-        }
+        CoreError::Io { path: path.into(), source }
     }
 }
 

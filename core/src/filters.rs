@@ -48,9 +48,24 @@ fn median9(mut v: [f32; 9]) -> f32 {
             }
         };
     }
-    s!(1, 2); s!(4, 5); s!(7, 8); s!(0, 1); s!(3, 4); s!(6, 7);
-    s!(1, 2); s!(4, 5); s!(7, 8); s!(0, 3); s!(5, 8); s!(4, 7);
-    s!(3, 6); s!(1, 4); s!(2, 5); s!(4, 7); s!(4, 2); s!(6, 4);
+    s!(1, 2);
+    s!(4, 5);
+    s!(7, 8);
+    s!(0, 1);
+    s!(3, 4);
+    s!(6, 7);
+    s!(1, 2);
+    s!(4, 5);
+    s!(7, 8);
+    s!(0, 3);
+    s!(5, 8);
+    s!(4, 7);
+    s!(3, 6);
+    s!(1, 4);
+    s!(2, 5);
+    s!(4, 7);
+    s!(4, 2);
+    s!(6, 4);
     s!(4, 2);
     v[4]
 }
@@ -61,14 +76,7 @@ fn median9(mut v: [f32; 9]) -> f32 {
 /// Windows that leave the image or hold an invalid range are never
 /// selected; a pixel with no selectable window, or an invalid one, keeps
 /// its raw value.
-pub fn median_of_least_span(
-    range: &[f32],
-    width: usize,
-    height: usize,
-    out: &mut Vec<f32>,
-    span: &mut Vec<f32>,
-    median: &mut Vec<f32>,
-) {
+pub fn median_of_least_span(range: &[f32], width: usize, height: usize, out: &mut Vec<f32>, span: &mut Vec<f32>, median: &mut Vec<f32>) {
     let n = width * height;
     debug_assert_eq!(range.len(), n);
     span.clear();
@@ -134,16 +142,7 @@ pub fn median_of_least_span(
 }
 
 /// The 8 neighbour offsets (row, column).
-pub const NEIGHBOURS: [(isize, isize); 8] = [
-    (-1, -1),
-    (-1, 0),
-    (-1, 1),
-    (0, -1),
-    (0, 1),
-    (1, -1),
-    (1, 0),
-    (1, 1),
-];
+pub const NEIGHBOURS: [(isize, isize); 8] = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)];
 
 /// The scalable span (jump-edge) filter of seed 003 section II.C, stage 2,
 /// with its per-pixel lookup tables for `r(p) = 1`.
@@ -352,7 +351,13 @@ mod tests {
         let range: Vec<f32> = (0..w * h)
             .map(|i| {
                 let col = i % w;
-                let z = if col < 20 { 1.0 } else if col == 20 { 1.5 } else { 2.0 };
+                let z = if col < 20 {
+                    1.0
+                } else if col == 20 {
+                    1.5
+                } else {
+                    2.0
+                };
                 (z / rays[i].z) as f32
             })
             .collect();

@@ -48,10 +48,7 @@ pub struct PipeModel {
 impl PipeModel {
     /// A cylinder on the camera's optical axis.
     pub fn on_camera_axis(r: f64) -> Self {
-        PipeModel {
-            axis: PipeAxis { x0: 0.0, y0: 0.0, x1: 0.0, y1: 0.0, r },
-            steepness: 0.0,
-        }
+        PipeModel { axis: PipeAxis { x0: 0.0, y0: 0.0, x1: 0.0, y1: 0.0, r }, steepness: 0.0 }
     }
 
     pub fn cylinder(axis: PipeAxis) -> Self {
@@ -66,11 +63,7 @@ impl PipeModel {
     /// Distance ahead (along h) of the apex of a narrowing cone; `None` for
     /// a cylinder or a widening cone.
     pub fn apex_distance(&self) -> Option<f64> {
-        if self.steepness < 0.0 {
-            Some(-self.axis.r / self.steepness)
-        } else {
-            None
-        }
+        if self.steepness < 0.0 { Some(-self.axis.r / self.steepness) } else { None }
     }
 
     /// Orthogonal distance from a camera-frame point to the surface.
@@ -131,10 +124,7 @@ impl PipeModel {
     }
 
     fn from_params(p: &[f64]) -> Self {
-        PipeModel {
-            axis: PipeAxis { x0: p[0], y0: p[1], x1: p[2], y1: p[3], r: p[4] },
-            steepness: p.get(5).copied().unwrap_or(0.0),
-        }
+        PipeModel { axis: PipeAxis { x0: p[0], y0: p[1], x1: p[2], y1: p[3], r: p[4] }, steepness: p.get(5).copied().unwrap_or(0.0) }
     }
 }
 
@@ -149,11 +139,7 @@ pub struct FitPoints {
 
 impl FitPoints {
     pub fn with_capacity(n: usize) -> Self {
-        FitPoints {
-            x: Vec::with_capacity(n),
-            y: Vec::with_capacity(n),
-            z: Vec::with_capacity(n),
-        }
+        FitPoints { x: Vec::with_capacity(n), y: Vec::with_capacity(n), z: Vec::with_capacity(n) }
     }
     pub fn clear(&mut self) {
         self.x.clear();
@@ -293,15 +279,7 @@ pub fn nelder_mead<const N: usize>(
     loop {
         order.sort_by(|&a, &b| fs[a].total_cmp(&fs[b]));
         let (best, worst, second) = (order[0], order[N], order[N - 1]);
-        let spread_x = xs
-            .iter()
-            .map(|x| {
-                x.iter()
-                    .zip(&xs[best])
-                    .map(|(a, b)| (a - b).abs())
-                    .fold(0.0, f64::max)
-            })
-            .fold(0.0, f64::max);
+        let spread_x = xs.iter().map(|x| x.iter().zip(&xs[best]).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max)).fold(0.0, f64::max);
         // Costs summed over f32 points carry relative noise near 1e-7, so
         // the cost spread is also measured relative to the best cost.
         if spread_x <= xtol && (fs[worst] - fs[best]).abs() <= ftol + FTOL_REL * fs[best].abs() {
@@ -371,13 +349,7 @@ pub fn nelder_mead<const N: usize>(
         }
     }
     let best = order[0];
-    Simplex {
-        x: xs[best],
-        f: fs[best],
-        iterations,
-        evaluations: evals,
-        converged,
-    }
+    Simplex { x: xs[best], f: fs[best], iterations, evaluations: evals, converged }
 }
 
 /// Why a fit was rejected.
@@ -497,13 +469,7 @@ fn run_simplex(
 
 /// Fits a cylinder or cone to `pts` from `init` with initial simplex step
 /// `step` (metres; the steepness gets the same number), then checks it.
-pub fn fit(
-    pts: &FitPoints,
-    kind: ModelKind,
-    init: &PipeModel,
-    step: f64,
-    s: &FitSettings,
-) -> Result<Fit, FitFailure> {
+pub fn fit(pts: &FitPoints, kind: ModelKind, init: &PipeModel, step: f64, s: &FitSettings) -> Result<Fit, FitFailure> {
     if pts.len() < s.min_points {
         return Err(FitFailure::TooFewPoints { points: pts.len(), needed: s.min_points });
     }
@@ -558,11 +524,7 @@ pub fn fit(
     // pipe's, and the cone must not flare beyond that at the camera.
     let radius = model.radius_at(1.0);
     if !(s.min_radius_m..=s.max_radius_m).contains(&radius) || model.axis.r > s.max_radius_m {
-        return Err(FitFailure::Radius {
-            radius_m: radius,
-            min_m: s.min_radius_m,
-            max_m: s.max_radius_m,
-        });
+        return Err(FitFailure::Radius { radius_m: radius, min_m: s.min_radius_m, max_m: s.max_radius_m });
     }
     let tilt = model.axis.tilt_rad().to_degrees();
     if tilt > s.max_tilt_deg {
@@ -637,11 +599,7 @@ mod tests {
         // Independent expectation: Rosenbrock's minimum is (1, 1, 1, 1) with
         // value 0.
         let r = nelder_mead(
-            |x: &[f64; 4]| {
-                (0..3)
-                    .map(|i| 100.0 * (x[i + 1] - x[i] * x[i]).powi(2) + (1.0 - x[i]).powi(2))
-                    .sum()
-            },
+            |x: &[f64; 4]| (0..3).map(|i| 100.0 * (x[i + 1] - x[i] * x[i]).powi(2) + (1.0 - x[i]).powi(2)).sum(),
             [-1.2, 1.0, -1.2, 1.0],
             [0.5; 4],
             1e-9,
@@ -677,11 +635,7 @@ mod tests {
                 },
                 steepness: rng.random_range(-0.08..0.08),
             };
-            let p = DVec3::new(
-                rng.random_range(-0.4..0.4),
-                rng.random_range(-0.4..0.4),
-                rng.random_range(0.2..1.5),
-            );
+            let p = DVec3::new(rng.random_range(-0.4..0.4), rng.random_range(-0.4..0.4), rng.random_range(0.2..1.5));
             let c = m.axis.coords(p);
             let mut best = f64::INFINITY;
             for i in 0..=40000 {
@@ -708,8 +662,7 @@ mod tests {
                 },
                 steepness: rng.random_range(-0.06..0.06),
             };
-            let d = DVec3::new(rng.random_range(-0.4..0.4), rng.random_range(-0.4..0.4), 1.0)
-                .normalize();
+            let d = DVec3::new(rng.random_range(-0.4..0.4), rng.random_range(-0.4..0.4), 1.0).normalize();
             if let Some(t) = m.ray_intersection(d) {
                 // The camera is inside, so the hit is on the surface and no
                 // earlier point of the ray is.
@@ -722,22 +675,13 @@ mod tests {
     #[test]
     fn f32_cost_matches_f64_reference() {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
-        let m = PipeModel {
-            axis: PipeAxis { x0: 0.02, y0: -0.01, x1: 0.05, y1: 0.03, r: 0.21 },
-            steepness: -0.03,
-        };
+        let m = PipeModel { axis: PipeAxis { x0: 0.02, y0: -0.01, x1: 0.05, y1: 0.03, r: 0.21 }, steepness: -0.03 };
         let mut pts = FitPoints::default();
         for _ in 0..1003 {
-            pts.push(DVec3::new(
-                rng.random_range(-0.3..0.3),
-                rng.random_range(-0.3..0.3),
-                rng.random_range(0.1..1.5),
-            ));
+            pts.push(DVec3::new(rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3), rng.random_range(0.1..1.5)));
         }
         let t = 0.1;
-        let reference: f64 = (0..pts.len())
-            .map(|i| m.distance(pts.get(i)).powi(2).min(t * t))
-            .sum();
+        let reference: f64 = (0..pts.len()).map(|i| m.distance(pts.get(i)).powi(2).min(t * t)).sum();
         let c = cost(&pts, &m, Loss::Msac { t });
         // f32 point arithmetic: relative error ~1e-6 per term.
         assert!((c - reference).abs() < 1e-5 * reference, "{c} vs {reference}");

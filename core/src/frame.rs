@@ -46,13 +46,7 @@ pub enum Label {
 }
 
 impl Label {
-    pub const ALL: [Label; 5] = [
-        Label::Nothing,
-        Label::PipeWall,
-        Label::BranchOrBend,
-        Label::EndWall,
-        Label::Obstacle,
-    ];
+    pub const ALL: [Label; 5] = [Label::Nothing, Label::PipeWall, Label::BranchOrBend, Label::EndWall, Label::Obstacle];
 
     pub fn code(self) -> f32 {
         self as u8 as f32
@@ -73,22 +67,13 @@ pub struct Frame {
 
 impl Frame {
     pub fn new(width: usize, height: usize) -> Self {
-        Frame {
-            width,
-            height,
-            channels: BTreeMap::new(),
-        }
+        Frame { width, height, channels: BTreeMap::new() }
     }
 
     /// Adds or replaces a channel.
     pub fn insert(&mut self, name: &str, data: Vec<f32>) -> Result<()> {
         if data.len() != self.width * self.height {
-            return Err(CoreError::SizeMismatch {
-                expected_w: self.width,
-                expected_h: self.height,
-                got_w: data.len(),
-                got_h: 1,
-            });
+            return Err(CoreError::SizeMismatch { expected_w: self.width, expected_h: self.height, got_w: data.len(), got_h: 1 });
         }
         self.channels.insert(name.to_string(), data);
         Ok(())
@@ -100,8 +85,7 @@ impl Frame {
 
     /// The channel, or an error naming it.
     pub fn channel(&self, name: &str) -> Result<&[f32]> {
-        self.get(name)
-            .ok_or_else(|| CoreError::MissingChannel(name.to_string()))
+        self.get(name).ok_or_else(|| CoreError::MissingChannel(name.to_string()))
     }
 
     pub fn channel_names(&self) -> impl Iterator<Item = &str> {
@@ -118,32 +102,18 @@ impl Frame {
     /// bytes, readable by any EXR viewer and by Python's OpenEXR.
     pub fn write_exr(&self, path: &Path) -> Result<()> {
         use exr::prelude::*;
-        let list: Vec<AnyChannel<FlatSamples>> = self
-            .channels
-            .iter()
-            .map(|(name, data)| AnyChannel::new(name.as_str(), FlatSamples::F32(data.clone())))
-            .collect();
+        let list: Vec<AnyChannel<FlatSamples>> =
+            self.channels.iter().map(|(name, data)| AnyChannel::new(name.as_str(), FlatSamples::F32(data.clone()))).collect();
         let channels = AnyChannels::sort(SmallVec::from_vec(list));
         let layer = Layer::new(
             (self.width, self.height),
             LayerAttributes::default(),
-            Encoding {
-                compression: Compression::ZIP16,
-                blocks: Blocks::ScanLines,
-                line_order: LineOrder::Increasing,
-            },
+            Encoding { compression: Compression::ZIP16, blocks: Blocks::ScanLines, line_order: LineOrder::Increasing },
             channels,
         );
         let image = Image::from_layer(layer);
         write_atomic_with(path, |tmp| {
-            image
-                .write()
-                .non_parallel()
-                .to_file(tmp)
-                .map_err(|e| CoreError::Exr {
-                    path: path.to_path_buf(),
-                    message: e.to_string(),
-                })
+            image.write().non_parallel().to_file(tmp).map_err(|e| CoreError::Exr { path: path.to_path_buf(), message: e.to_string() })
         })
     }
 
@@ -151,10 +121,8 @@ impl Frame {
     /// tiled EXR whose first layer holds f32, f16 or u32 channels).
     pub fn read_exr(path: &Path) -> Result<Frame> {
         use exr::prelude::*;
-        let image = read_first_flat_layer_from_file(path).map_err(|e| CoreError::Exr {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
+        let image =
+            read_first_flat_layer_from_file(path).map_err(|e| CoreError::Exr { path: path.to_path_buf(), message: e.to_string() })?;
         let size = image.layer_data.size;
         let mut frame = Frame::new(size.width(), size.height());
         for ch in image.layer_data.channel_data.list.iter() {

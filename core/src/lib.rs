@@ -36,7 +36,7 @@ pub mod synth;
 pub mod track;
 
 pub use camera::{CameraModel, Distortion};
+pub use config::NavConfig;
 pub use error::CoreError;
 pub use frame::Frame;
-pub use config::NavConfig;
 pub use nav::{NavRun, Navigator, navigate_dataset, write_run};

@@ -64,9 +64,8 @@ pub fn parse_mesa(text: &str, path: &Path) -> Result<Frame> {
         }
         let mut row = Vec::new();
         for (c, tok) in trimmed.split_whitespace().enumerate() {
-            let v: f32 = tok.parse().map_err(|_| {
-                err(lineno, format!("column {}: `{tok}` is not a number (block `{}`)", c + 1, block.name))
-            })?;
+            let v: f32 =
+                tok.parse().map_err(|_| err(lineno, format!("column {}: `{tok}` is not a number (block `{}`)", c + 1, block.name)))?;
             row.push(v);
         }
         block.rows.push((lineno, row));
@@ -80,18 +79,12 @@ pub fn parse_mesa(text: &str, path: &Path) -> Result<Frame> {
     }
     let grid = |b: &Block| -> Result<Vec<f32>> {
         if b.rows.len() != height {
-            return Err(err(
-                b.line,
-                format!("block `{}` has {} rows, expected {height} (as `{DISTANCE}`)", b.name, b.rows.len()),
-            ));
+            return Err(err(b.line, format!("block `{}` has {} rows, expected {height} (as `{DISTANCE}`)", b.name, b.rows.len())));
         }
         let mut v = Vec::with_capacity(width * height);
         for (lineno, row) in &b.rows {
             if row.len() != width {
-                return Err(err(
-                    *lineno,
-                    format!("block `{}`: {} numbers in this row, expected {width}", b.name, row.len()),
-                ));
+                return Err(err(*lineno, format!("block `{}`: {} numbers in this row, expected {width}", b.name, row.len())));
             }
             v.extend_from_slice(row);
         }
@@ -102,9 +95,7 @@ pub fn parse_mesa(text: &str, path: &Path) -> Result<Frame> {
     let x: Vec<f32> = grid(need(XVEC)?)?.into_iter().map(|v| -v).collect();
     let y: Vec<f32> = grid(need(YVEC)?)?.into_iter().map(|v| -v).collect();
     let amp = grid(need(AMPLITUDE)?)?;
-    let range: Vec<f32> = (0..width * height)
-        .map(|i| (x[i] * x[i] + y[i] * y[i] + z[i] * z[i]).sqrt())
-        .collect();
+    let range: Vec<f32> = (0..width * height).map(|i| (x[i] * x[i] + y[i] * y[i] + z[i] * z[i]).sqrt()).collect();
     let mut f = Frame::new(width, height);
     f.insert(channels::RANGE, range)?;
     f.insert(channels::AMPLITUDE, amp)?;
@@ -118,9 +109,7 @@ pub fn parse_mesa(text: &str, path: &Path) -> Result<Frame> {
 }
 
 fn is_known(name: &str) -> bool {
-    [DISTANCE, XVEC, YVEC, AMPLITUDE, CONFIDENCE]
-        .iter()
-        .any(|k| k.eq_ignore_ascii_case(name))
+    [DISTANCE, XVEC, YVEC, AMPLITUDE, CONFIDENCE].iter().any(|k| k.eq_ignore_ascii_case(name))
 }
 
 /// Unit pixel rays read off a frame's calibrated `x`, `y`, `z` channels
@@ -134,11 +123,7 @@ pub fn pixel_rays(frame: &Frame) -> Result<Vec<glam::DVec3>> {
     Ok((0..frame.width * frame.height)
         .map(|i| {
             let p = glam::DVec3::new(x[i] as f64, y[i] as f64, z[i] as f64);
-            if p.z > 0.0 && p.is_finite() {
-                p.normalize()
-            } else {
-                cam.pixel_ray(i % frame.width, i / frame.width)
-            }
+            if p.z > 0.0 && p.is_finite() { p.normalize() } else { cam.pixel_ray(i % frame.width, i / frame.width) }
         })
         .collect())
 }
@@ -178,15 +163,7 @@ pub fn estimate_camera(frame: &Frame) -> Result<(CameraModel, f64)> {
     let bad = || CoreError::Camera("too few points with z > 0 to estimate the camera".into());
     let (fx, cx, ex) = fit(x, true).ok_or_else(bad)?;
     let (fy, cy, ey) = fit(y, false).ok_or_else(bad)?;
-    let cam = CameraModel {
-        width: frame.width,
-        height: frame.height,
-        fx,
-        fy,
-        cx,
-        cy,
-        distortion: Default::default(),
-    };
+    let cam = CameraModel { width: frame.width, height: frame.height, fx, fy, cx, cy, distortion: Default::default() };
     cam.validate()?;
     Ok((cam, ex.hypot(ey)))
 }

@@ -230,10 +230,7 @@ impl Navigator {
                 rays.len()
             )));
         }
-        let jump = cfg
-            .filters
-            .jump_edges
-            .then(|| JumpEdgeFilter::new(&rays, width, height, cfg.filters.jump_edge_angle_deg.to_radians()));
+        let jump = cfg.filters.jump_edges.then(|| JumpEdgeFilter::new(&rays, width, height, cfg.filters.jump_edge_angle_deg.to_radians()));
         let n = width * height;
         Ok(Navigator {
             settings: FitSettings::from_config(&cfg.fit),
@@ -347,11 +344,7 @@ impl Navigator {
             }
         }
         let min_apex = self.cfg.fit.min_cone_apex_m;
-        let cone = if self.cfg.fit.cone {
-            Some(self.fit_kind(ModelKind::Cone))
-        } else {
-            None
-        };
+        let cone = if self.cfg.fit.cone { Some(self.fit_kind(ModelKind::Cone)) } else { None };
         let cone_usable = matches!(&cone, Some(Ok(c)) if c.model.apex_distance().is_none_or(|a| a >= min_apex));
         let cyl = if cone_usable && !self.cfg.fit.always_fit_both {
             Err(FitFailure::Frame("not fitted: the cone is used".into()))
@@ -421,11 +414,9 @@ impl Navigator {
             // A cylinder not fitted on the previous frame starts from this
             // frame's cone (fitted first), as a cylinder of its radius at
             // h = 1 m.
-            ModelKind::Cylinder => self.warm_cylinder.or_else(|| {
-                self.warm_cone.map(|c| {
-                    PipeModel::cylinder(crate::pipe::PipeAxis { r: c.radius_at(1.0), ..c.axis })
-                })
-            }),
+            ModelKind::Cylinder => self
+                .warm_cylinder
+                .or_else(|| self.warm_cone.map(|c| PipeModel::cylinder(crate::pipe::PipeAxis { r: c.radius_at(1.0), ..c.axis }))),
             ModelKind::Cone => self.warm_cone.or(self.warm_cylinder),
         };
         let refine = self.cfg.fit.refine_threshold_m;
@@ -584,8 +575,7 @@ impl Navigator {
                 .iter()
                 .filter_map(|&(dr, dc)| {
                     let (r, c) = (row + dr, col + dc);
-                    (r >= 0 && c >= 0 && r < h as isize && c < w as isize)
-                        .then(|| r as usize * w + c as usize)
+                    (r >= 0 && c >= 0 && r < h as isize && c < w as isize).then(|| r as usize * w + c as usize)
                 })
                 .filter(|&j| self.labels[j] != label && self.h_model[j] < hb)
                 .map(|j| self.h_model[j])
@@ -693,28 +683,14 @@ impl Navigator {
             && adjacent > lc.min_adjacent_edge_m
             && internal <= lc.max_internal_edge_m
             && adjacent >= lc.min_edge_ratio * internal;
-        BlobFeatures {
-            pixels: self.blob_pixels.len(),
-            area_m2: area,
-            adjacent_edge_m: adjacent,
-            internal_edge_m: internal,
-            is_landmark,
-        }
+        BlobFeatures { pixels: self.blob_pixels.len(), area_m2: area, adjacent_edge_m: adjacent, internal_edge_m: internal, is_landmark }
     }
 
     fn debug_frame(&self, landmark_blobs: &[u32]) -> Frame {
         let n = self.width * self.height;
         let mut f = Frame::new(self.width, self.height);
-        let blob: Vec<f32> = self
-            .labels
-            .iter()
-            .map(|&l| if l == u32::MAX { 0.0 } else { l as f32 })
-            .collect();
-        let lm: Vec<f32> = self
-            .labels
-            .iter()
-            .map(|l| if landmark_blobs.contains(l) { 1.0 } else { 0.0 })
-            .collect();
+        let blob: Vec<f32> = self.labels.iter().map(|&l| if l == u32::MAX { 0.0 } else { l as f32 }).collect();
+        let lm: Vec<f32> = self.labels.iter().map(|l| if landmark_blobs.contains(l) { 1.0 } else { 0.0 }).collect();
         let flag = |v: &[bool]| v.iter().map(|&b| if b { 1.0 } else { 0.0 }).collect::<Vec<f32>>();
         // All channels have n values by construction.
         debug_assert_eq!(blob.len(), n);

@@ -40,13 +40,7 @@ impl PipeAxis {
         let t1 = (1.0 - p.z) / d.z;
         let a = p + d * t0;
         let b = p + d * t1;
-        Some(PipeAxis {
-            x0: a.x,
-            y0: a.y,
-            x1: b.x,
-            y1: b.y,
-            r,
-        })
+        Some(PipeAxis { x0: a.x, y0: a.y, x1: b.x, y1: b.y, r })
     }
 
     /// The origin of the pipe frame (axis at z = 0).
@@ -70,11 +64,7 @@ impl PipeAxis {
         let q = p - self.origin();
         let h = q.dot(u);
         let radial = q - u * h;
-        PipeCoords {
-            h,
-            r: radial.length(),
-            theta: theta_of(radial, u),
-        }
+        PipeCoords { h, r: radial.length(), theta: theta_of(radial, u) }
     }
 }
 

@@ -63,12 +63,7 @@ impl SynthScene {
     /// The main pipe, a 0.20 m radius cylinder on the camera axis, with
     /// albedo 0.5: `straight.toml`'s pipe.
     pub fn straight() -> Self {
-        SynthScene {
-            pipe: PipeModel::on_camera_axis(0.2),
-            branch: None,
-            end_wall_h: None,
-            albedo: 0.5,
-        }
+        SynthScene { pipe: PipeModel::on_camera_axis(0.2), branch: None, end_wall_h: None, albedo: 0.5 }
     }
 
     /// Inside the branch cylinder (and on its side of the main axis)?
@@ -180,11 +175,7 @@ mod tests {
     #[test]
     fn t_branch_opening_sends_rays_into_the_branch() {
         let mut s = SynthScene::straight();
-        s.branch = Some(Branch {
-            origin: DVec3::new(0.0, 0.0, 1.2),
-            direction: DVec3::X,
-            radius: 0.2,
-        });
+        s.branch = Some(Branch { origin: DVec3::new(0.0, 0.0, 1.2), direction: DVec3::X, radius: 0.2 });
         // A ray to the right wall at h = 1.2 (inside the opening) exits the
         // branch on its far side: beyond x = 0.2 and at h in (1.0, 1.4).
         let d = DVec3::new(0.2, 0.0, 1.2).normalize();

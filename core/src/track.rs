@@ -77,9 +77,7 @@ fn regression_line(xy: impl Iterator<Item = (f64, f64)> + Clone) -> Option<(f64,
     }
     let (sx, sy) = xy.clone().fold((0.0, 0.0), |(a, b), (x, y)| (a + x, b + y));
     let (mx, my) = (sx / n, sy / n);
-    let (sxy, sxx) = xy.fold((0.0, 0.0), |(a, b), (x, y)| {
-        (a + (x - mx) * (y - my), b + (x - mx) * (x - mx))
-    });
+    let (sxy, sxx) = xy.fold((0.0, 0.0), |(a, b), (x, y)| (a + (x - mx) * (y - my), b + (x - mx) * (x - mx)));
     (sxx > 0.0).then(|| (sxy / sxx, mx, my))
 }
 
@@ -167,12 +165,7 @@ impl Tracker {
             let ti = match assigned[di] {
                 Some(ti) => ti,
                 None => {
-                    self.tracks.push(Live {
-                        id: self.tracks.len(),
-                        points: Vec::new(),
-                        missed: 0,
-                        alive: true,
-                    });
+                    self.tracks.push(Live { id: self.tracks.len(), points: Vec::new(), missed: 0, alive: true });
                     self.tracks.len() - 1
                 }
             };
@@ -189,17 +182,13 @@ impl Tracker {
         self.tracks
             .iter()
             .map(|t| {
-                let (s, c) = t
-                    .points
-                    .iter()
-                    .fold((0.0, 0.0), |(s, c), p| (s + p.theta_rad.sin(), c + p.theta_rad.cos()));
+                let (s, c) = t.points.iter().fold((0.0, 0.0), |(s, c), p| (s + p.theta_rad.sin(), c + p.theta_rad.cos()));
                 Track {
                     track_id: t.id,
                     side: Side::of_theta(s.atan2(c)),
                     confirmed: t.points.len() >= self.cfg.confirm_frames,
                     frames: t.points.clone(),
-                    speed_mps: regression_slope(t.points.iter().map(|p| (p.time_s, p.distance_m)))
-                        .map(|s| -s),
+                    speed_mps: regression_slope(t.points.iter().map(|p| (p.time_s, p.distance_m))).map(|s| -s),
                 }
             })
             .collect()
@@ -273,7 +262,13 @@ mod tests {
             let mut tr = Tracker::new(cfg);
             for f in 0..40usize {
                 let t = f as f64 / 10.0;
-                let jitter: f64 = if f < 4 { 0.0 } else if f % 2 == 0 { 15.0 } else { -15.0 };
+                let jitter: f64 = if f < 4 {
+                    0.0
+                } else if f % 2 == 0 {
+                    15.0
+                } else {
+                    -15.0
+                };
                 let th = 3.0 + jitter.to_radians();
                 let dets = if f % 6 == 5 { vec![] } else { vec![(2.0 - 0.3 * t, th)] };
                 tr.update(f, t, &dets);

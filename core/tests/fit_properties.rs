@@ -60,22 +60,12 @@ fn random_axis(rng: &mut impl Rng, r: f64) -> PipeAxis {
     // a robot in a pipe looking along it (seed 000 section 3.1).
     let x0 = rng.random_range(-0.06..0.06);
     let y0 = rng.random_range(-0.06..0.06);
-    PipeAxis {
-        x0,
-        y0,
-        x1: x0 + rng.random_range(-0.07..0.07),
-        y1: y0 + rng.random_range(-0.07..0.07),
-        r,
-    }
+    PipeAxis { x0, y0, x1: x0 + rng.random_range(-0.07..0.07), y1: y0 + rng.random_range(-0.07..0.07), r }
 }
 
 /// (offset at z = 0, offset at z = 1 m, angle in degrees) between axes.
 fn axis_error(a: &PipeAxis, b: &PipeAxis) -> (f64, f64, f64) {
-    (
-        (a.x0 - b.x0).hypot(a.y0 - b.y0),
-        (a.x1 - b.x1).hypot(a.y1 - b.y1),
-        a.direction().angle_between(b.direction()).to_degrees(),
-    )
+    ((a.x0 - b.x0).hypot(a.y0 - b.y0), (a.x1 - b.x1).hypot(a.y1 - b.y1), a.direction().angle_between(b.direction()).to_degrees())
 }
 
 fn settings() -> FitSettings {
@@ -101,8 +91,7 @@ fn msac_cylinder_recovered_within_1cm_1deg_with_30pct_outliers() {
         let sigma = rng.random_range(0.0..0.005);
         let outliers = rng.random_range(0.0..0.30);
         let pts = synthetic_points(&mut rng, &truth, sigma, outliers);
-        let f = fit(&pts, ModelKind::Cylinder, &cold_start(&pts), 0.05, &s)
-            .unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+        let f = fit(&pts, ModelKind::Cylinder, &cold_start(&pts), 0.05, &s).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
         let (e0, e1, ang) = axis_error(&f.model.axis, &truth.axis);
         // Issue 5's tolerances: 1 cm and 1 degree.
         assert!(
@@ -115,11 +104,7 @@ fn msac_cylinder_recovered_within_1cm_1deg_with_30pct_outliers() {
         if outliers >= 0.15 {
             ls_trials += 1;
             let ls = FitSettings { loss: Loss::LeastSquares, ..s };
-            let g = fit(&pts, ModelKind::Cylinder, &truth, 0.01, &FitSettings {
-                min_inlier_fraction: 0.0,
-                min_theta_sectors: 0,
-                ..ls
-            });
+            let g = fit(&pts, ModelKind::Cylinder, &truth, 0.01, &FitSettings { min_inlier_fraction: 0.0, min_theta_sectors: 0, ..ls });
             let failed = match g {
                 Err(_) => true,
                 Ok(g) => {
@@ -149,15 +134,10 @@ fn cone_steepness_recovered_and_zero_on_cylinders() {
         let sigma = rng.random_range(0.0..0.004);
         let outliers = rng.random_range(0.0..0.2);
         let pts = synthetic_points(&mut rng, &truth, sigma, outliers);
-        let f = fit(&pts, ModelKind::Cone, &cold_start(&pts), 0.05, &s)
-            .unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+        let f = fit(&pts, ModelKind::Cone, &cold_start(&pts), 0.05, &s).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
         // Points span h from about 0.4 to 1.5 m; 4 mm noise over thousands
         // of points pins the slope of radius over h to well under 0.005.
-        assert!(
-            (f.model.steepness - k).abs() < 0.005,
-            "seed {seed}: k {} vs {k}",
-            f.model.steepness
-        );
+        assert!((f.model.steepness - k).abs() < 0.005, "seed {seed}: k {} vs {k}", f.model.steepness);
         let (e0, e1, ang) = axis_error(&f.model.axis, &truth.axis);
         assert!(e0 < 0.01 && e1 < 0.01 && ang < 1.0, "seed {seed}: {e0} {e1} {ang}");
         assert!((f.model.axis.r - r).abs() < 0.01, "seed {seed}: r {} vs {r}", f.model.axis.r);
@@ -189,4 +169,3 @@ fn too_few_points_is_a_reported_failure() {
     let e = fit(&pts, ModelKind::Cone, &PipeModel::on_camera_axis(0.2), 0.05, &settings()).unwrap_err();
     assert_eq!(e.to_string(), "too few points: 50 (need 100)");
 }
-

@@ -25,11 +25,7 @@ fn scene(hc: Option<f64>, theta: f64) -> SynthScene {
         let u = axis.direction();
         let left = (DVec3::NEG_X - u * u.x).normalize();
         let up = u.cross(left);
-        s.branch = Some(Branch {
-            origin: axis.origin() + u * hc,
-            direction: left * theta.cos() + up * theta.sin(),
-            radius: 0.2,
-        });
+        s.branch = Some(Branch { origin: axis.origin() + u * hc, direction: left * theta.cos() + up * theta.sin(), radius: 0.2 });
     }
     s
 }
@@ -78,7 +74,6 @@ fn t_openings_left_and_right_are_landmarks_at_their_near_edge() {
     }
 }
 
-
 #[test]
 fn smoothing_bends_a_grazing_wall_which_is_why_it_is_off_by_default() {
     // On a pipe wall seen at grazing angles the least-span window of a
@@ -123,10 +118,7 @@ fn approach_to_a_t_gives_one_confirmed_track_and_the_speed() {
     }
     // Issue 5: detected within 3 cm in at least 95 % of the frames where
     // the truth lies in 0.7-1.5 m.
-    assert!(
-        detected_in_range as f64 >= 0.95 * frames_in_range as f64,
-        "{detected_in_range} of {frames_in_range}"
-    );
+    assert!(detected_in_range as f64 >= 0.95 * frames_in_range as f64, "{detected_in_range} of {frames_in_range}");
     let tracks = nav.tracks();
     let confirmed: Vec<_> = tracks.iter().filter(|t| t.confirmed).collect();
     assert_eq!(confirmed.len(), 1, "{tracks:#?}");
@@ -198,10 +190,7 @@ fn bad_frames_are_fit_failures_without_landmarks() {
     assert!(nav.process(&good, 9, 1.0).unwrap().detections.model.is_some());
     // A frame of the wrong size or without range is an error, not a panic.
     let small = tofpipe_core::frame::Frame::new(10, 10);
-    assert!(matches!(
-        nav.process(&small, 10, 1.1),
-        Err(tofpipe_core::CoreError::SizeMismatch { .. })
-    ));
+    assert!(matches!(nav.process(&small, 10, 1.1), Err(tofpipe_core::CoreError::SizeMismatch { .. })));
     let e = nav.process(&tofpipe_core::frame::Frame::new(cam.width, cam.height), 11, 1.2).unwrap_err();
     assert_eq!(e.to_string(), "frame has no channel `range`");
 }
@@ -243,8 +232,7 @@ fn navigate_dataset_writes_detections_tracks_and_deviation_images() {
     let run = tofpipe_core::nav::navigate_dataset_with(&ds, &NavConfig::default(), true).unwrap();
     let out = dir.path().join("run");
     tofpipe_core::write_run(&out, &run, true).unwrap();
-    let det: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("detections.json")).unwrap()).unwrap();
+    let det: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("detections.json")).unwrap()).unwrap();
     let det = det.as_array().unwrap();
     assert_eq!(det.len(), 8);
     let f0 = &det[0];
@@ -259,8 +247,7 @@ fn navigate_dataset_writes_detections_tracks_and_deviation_images() {
     for key in ["distance_m", "theta_rad", "r_m", "area_m2", "pixels"] {
         assert!(lm[key].is_number(), "{key}");
     }
-    let tracks: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("tracks.json")).unwrap()).unwrap();
+    let tracks: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("tracks.json")).unwrap()).unwrap();
     let t0 = &tracks[0];
     for key in ["track_id", "side", "confirmed", "frames", "speed_mps"] {
         assert!(t0.get(key).is_some(), "{key}");

@@ -2,8 +2,8 @@
 //! them) and one-frame latency of the renderer
 //! (no file writing), on all cores rayon finds, release build.
 
-use std::path::PathBuf;
 use rayon::prelude::*;
+use std::path::PathBuf;
 use std::time::Instant;
 use tofpipe_sim::profile::CameraProfile;
 use tofpipe_sim::render::Renderer;
@@ -11,7 +11,8 @@ use tofpipe_sim::scene::Scene;
 
 pub fn run(scenes: &[PathBuf], camera: &str, sets: &[String], seconds: f64) -> Result<String, String> {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
-    let scenes: Vec<PathBuf> = if scenes.is_empty() { vec![root.join("scenes/straight.toml"), root.join("scenes/network.toml")] } else { scenes.to_vec() };
+    let scenes: Vec<PathBuf> =
+        if scenes.is_empty() { vec![root.join("scenes/straight.toml"), root.join("scenes/network.toml")] } else { scenes.to_vec() };
     let mut out = format!("{} threads, camera {camera} {}\n", rayon::current_num_threads(), sets.join(" "));
     for path in scenes {
         let scene = Scene::load(&path).map_err(|e| e.to_string())?;
@@ -83,12 +84,18 @@ pub fn multipath(scene: &std::path::Path, bounces: u32, spps: &[u32], draws: usi
     let mut out = format!("{} threads, {} indirect bounce(s), {} draws per setting\n", rayon::current_num_threads(), bounces, draws);
     let points = multipath_noise(&mut r, 0, bounces, spps, draws)?;
     for p in &points {
-        out += &format!("S = {:5}: {:.3} s/frame, per-pixel noise median {:.2} mm, p95 {:.2} mm, mean range error {:.2} mm\n", p.spp, p.seconds_per_frame, p.median_mm, p.p95_mm, p.mean_error_mm);
+        out += &format!(
+            "S = {:5}: {:.3} s/frame, per-pixel noise median {:.2} mm, p95 {:.2} mm, mean range error {:.2} mm\n",
+            p.spp, p.seconds_per_frame, p.median_mm, p.p95_mm, p.mean_error_mm
+        );
     }
     if let Some(p) = points.last() {
         let (s_med, t_med) = p.at_target(p.median_mm, target_mm);
         let (s_p95, t_p95) = p.at_target(p.p95_mm, target_mm);
-        out += &format!("{target_mm} mm per-pixel noise: median pixel at S = {s_med:.0} ({t_med:.3} s/frame), 95 % of pixels at S = {s_p95:.0} ({t_p95:.3} s/frame), by 1/sqrt(S) from S = {}", p.spp);
+        out += &format!(
+            "{target_mm} mm per-pixel noise: median pixel at S = {s_med:.0} ({t_med:.3} s/frame), 95 % of pixels at S = {s_p95:.0} ({t_p95:.3} s/frame), by 1/sqrt(S) from S = {}",
+            p.spp
+        );
     }
     Ok(out)
 }
@@ -141,7 +148,13 @@ pub fn multipath_noise(r: &mut Renderer, index: usize, bounces: u32, spps: &[u32
         let mut sd: Vec<f64> = (0..n).map(|i| ((sum2[i] - sum[i] * sum[i] / m) / (m - 1.0)).max(0.0).sqrt() * 1e3).collect();
         let mean_err = sum.iter().sum::<f64>() / (m * n as f64) * 1e3;
         sd.sort_by(f64::total_cmp);
-        points.push(NoisePoint { spp: s, seconds_per_frame: per_frame, median_mm: sd[n / 2], p95_mm: sd[n * 95 / 100], mean_error_mm: mean_err });
+        points.push(NoisePoint {
+            spp: s,
+            seconds_per_frame: per_frame,
+            median_mm: sd[n / 2],
+            p95_mm: sd[n * 95 / 100],
+            mean_error_mm: mean_err,
+        });
     }
     Ok(points)
 }

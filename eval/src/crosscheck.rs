@@ -145,7 +145,12 @@ pub fn settings(tof_unlimited: u32, like_for_like: bool) -> Vec<Setting> {
         Setting { key: "bounces_2".into(), tof_bounces: 2, mi_max_depth: 4, checked: true },
     ];
     if like_for_like {
-        v.push(Setting { key: format!("bounces_{tof_unlimited}"), tof_bounces: tof_unlimited, mi_max_depth: tof_unlimited as i32 + 2, checked: false });
+        v.push(Setting {
+            key: format!("bounces_{tof_unlimited}"),
+            tof_bounces: tof_unlimited,
+            mi_max_depth: tof_unlimited as i32 + 2,
+            checked: false,
+        });
     }
     v.push(Setting { key: "unlimited".into(), tof_bounces: tof_unlimited, mi_max_depth: -1, checked: false });
     v
@@ -399,7 +404,8 @@ pub fn compare(fr: &Frame, mesh: &Side, analytic: &Side, mi: &Side, sets: &[Sett
     let depth_max_raw = both_all.iter().map(|&i| (mesh.depth[i] - mi.depth[i]).abs() * 1e3).fold(0.0, f64::max);
     // Crack pixels: the ray slips through a shared triangle edge in one
     // renderer (and hits whatever lies behind, or nothing).
-    let crack: Vec<bool> = (0..n).map(|i| hit(mesh, i) != hit(mi, i) || (hit(mesh, i) && (mesh.depth[i] - mi.depth[i]).abs() * 1e3 > DEPTH_TOL_MM)).collect();
+    let crack: Vec<bool> =
+        (0..n).map(|i| hit(mesh, i) != hit(mi, i) || (hit(mesh, i) && (mesh.depth[i] - mi.depth[i]).abs() * 1e3 > DEPTH_TOL_MM)).collect();
     let cracks = crack.iter().filter(|&&c| c).count();
     let both: Vec<usize> = both_all.iter().copied().filter(|&i| !crack[i]).collect();
     let depth_diff: Vec<f64> = (0..n).map(|i| if hit(mesh, i) && hit(mi, i) { mesh.depth[i] - mi.depth[i] } else { 0.0 }).collect();
@@ -429,14 +435,18 @@ pub fn compare(fr: &Frame, mesh: &Side, analytic: &Side, mi: &Side, sets: &[Sett
     // Direct amplitude, global scale fixed by the units: 1.
     let scale = 1.0;
     let lit: Vec<usize> = both.iter().copied().filter(|&i| mesh.direct[i] > 0.0).collect();
-    let amp_rel: Vec<f64> = (0..n).map(|i| if mesh.direct[i] > 0.0 && hit(mi, i) { mi.direct[i] * scale / mesh.direct[i] - 1.0 } else { 0.0 }).collect();
+    let amp_rel: Vec<f64> =
+        (0..n).map(|i| if mesh.direct[i] > 0.0 && hit(mi, i) { mi.direct[i] * scale / mesh.direct[i] - 1.0 } else { 0.0 }).collect();
     let amp_abs: Vec<f64> = lit.iter().map(|&i| amp_rel[i].abs()).collect();
     let amp_max_raw = amp_abs.iter().cloned().fold(0.0, f64::max);
     // Outlier pixels (single pixels at junction-opening rims, where facets
     // of two pipes cross and the two renderers' shadow-ray offsets decide
     // differently whether the emitter is visible) are counted apart.
     let amp_outliers = amp_abs.iter().filter(|&&a| a > AMPLITUDE_TOL_REL).count();
-    let amp_abs: Vec<f64> = amp_abs.into_iter().filter(|&a| a <= AMPLITUDE_TOL_REL || amp_outliers as f64 > AMPLITUDE_OUTLIER_MAX_FRACTION * n as f64).collect();
+    let amp_abs: Vec<f64> = amp_abs
+        .into_iter()
+        .filter(|&a| a <= AMPLITUDE_TOL_REL || amp_outliers as f64 > AMPLITUDE_OUTLIER_MAX_FRACTION * n as f64)
+        .collect();
     let amp_max = amp_abs.iter().cloned().fold(0.0, f64::max);
     let fitted = quantile(lit.iter().map(|&i| mi.direct[i] / mesh.direct[i]).collect(), 0.5);
     if amp_max > AMPLITUDE_TOL_REL {
@@ -461,7 +471,8 @@ pub fn compare(fr: &Frame, mesh: &Side, analytic: &Side, mi: &Side, sets: &[Sett
         let diff: Vec<f64> = (0..n).map(|i| if valid[i] { e_tof.all[i] - e_mi.all[i] } else { 0.0 }).collect();
         let absd: Vec<f64> = (0..n).filter(|&i| valid[i]).map(|i| diff[i].abs() * 1e3).collect();
         let image_px = &regs[0].1;
-        let (noise_tof, noise_mi) = (per_pass_pixel_noise(&e_tof.per_pass, image_px) * 1e3, per_pass_pixel_noise(&e_mi.per_pass, image_px) * 1e3);
+        let (noise_tof, noise_mi) =
+            (per_pass_pixel_noise(&e_tof.per_pass, image_px) * 1e3, per_pass_pixel_noise(&e_mi.per_pass, image_px) * 1e3);
         let mut rows = serde_json::Map::new();
         let mut ok_all = true;
         let mut meaningful_all = true;
@@ -479,7 +490,15 @@ pub fn compare(fr: &Frame, mesh: &Side, analytic: &Side, mi: &Side, sets: &[Sett
             let meaningful = 3.0 * sigma <= tol && 3.0 * t.bias.abs().max(m.bias.abs()) <= tol;
             ok_all &= ok;
             meaningful_all &= meaningful;
-            let line = format!("{name}: tofpipe {:.2} +- {:.2} mm vs mitsuba {:.2} +- {:.2} mm (diff {:+.2}, tolerance {:.2})", t.mean * 1e3, t.se * 1e3, m.mean * 1e3, m.se * 1e3, d * 1e3, tol * 1e3);
+            let line = format!(
+                "{name}: tofpipe {:.2} +- {:.2} mm vs mitsuba {:.2} +- {:.2} mm (diff {:+.2}, tolerance {:.2})",
+                t.mean * 1e3,
+                t.se * 1e3,
+                m.mean * 1e3,
+                m.se * 1e3,
+                d * 1e3,
+                tol * 1e3
+            );
             if worst.as_ref().is_none_or(|(r, _)| d.abs() / tol > *r) {
                 worst = Some((d.abs() / tol, line.clone()));
             }
@@ -566,7 +585,11 @@ pub fn write_diff_png(path: &Path, w: usize, h: usize, v: &[f64], valid: &[bool]
         };
         img.put_pixel((i % w) as u32, (i / w) as u32, image::Rgb(px));
     }
-    write_atomic_with(path, |tmp| img.save_with_format(tmp, image::ImageFormat::Png).map_err(|e| CoreError::Invalid { path: tmp.to_path_buf(), message: e.to_string() })).map_err(|e| e.to_string())
+    write_atomic_with(path, |tmp| {
+        img.save_with_format(tmp, image::ImageFormat::Png)
+            .map_err(|e| CoreError::Invalid { path: tmp.to_path_buf(), message: e.to_string() })
+    })
+    .map_err(|e| e.to_string())
 }
 
 /// Raw little-endian f32 image (row-major), written atomically.
@@ -585,7 +608,11 @@ fn libllvm19() -> Option<PathBuf> {
         return Some(PathBuf::from(p));
     }
     let dir = Path::new("/usr/lib/x86_64-linux-gnu");
-    let mut found: Vec<PathBuf> = std::fs::read_dir(dir).ok()?.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.file_name().and_then(|f| f.to_str()).is_some_and(|f| f.starts_with("libLLVM") && f.contains("19"))).collect();
+    let mut found: Vec<PathBuf> = std::fs::read_dir(dir)
+        .ok()?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.file_name().and_then(|f| f.to_str()).is_some_and(|f| f.starts_with("libLLVM") && f.contains("19")))
+        .collect();
     found.sort();
     found.into_iter().next()
 }
@@ -603,7 +630,14 @@ pub fn passes_for(spp: u32) -> (u32, u32) {
 
 /// tofpipe's side: depth, direct amplitude (pixel centre), direct range
 /// over the sub-pixel grid and the multipath passes.
-pub fn tofpipe_side(scene: &Scene, geom: impl Fn() -> Option<SceneGeometry>, frame: usize, sets: &[Setting], spp: &[u32], seed: u64) -> Result<(Side, Vec<f32>, Vec<f64>), String> {
+pub fn tofpipe_side(
+    scene: &Scene,
+    geom: impl Fn() -> Option<SceneGeometry>,
+    frame: usize,
+    sets: &[Setting],
+    spp: &[u32],
+    seed: u64,
+) -> Result<(Side, Vec<f32>, Vec<f64>), String> {
     let e = |e: tofpipe_sim::SimError| e.to_string();
     let mk = |sets_: &[String]| -> Result<Renderer, String> {
         let p = CameraProfile::load("ideal", sets_).map_err(e)?;
@@ -646,7 +680,19 @@ pub fn tofpipe_side(scene: &Scene, geom: impl Fn() -> Option<SceneGeometry>, fra
         p.seconds = t0.elapsed().as_secs_f64();
         multipath.push(p);
     }
-    Ok((Side { depth, direct: light.dc.clone(), direct_range, multipath, timing: Vec::new(), timing_direct: Vec::new(), grid_direct: Passes::default() }, truth.label, cos))
+    Ok((
+        Side {
+            depth,
+            direct: light.dc.clone(),
+            direct_range,
+            multipath,
+            timing: Vec::new(),
+            timing_direct: Vec::new(),
+            grid_direct: Passes::default(),
+        },
+        truth.label,
+        cos,
+    ))
 }
 
 fn read_f32(path: &Path, n: usize, ch: usize) -> Result<Vec<f32>, String> {
@@ -672,10 +718,13 @@ fn mitsuba_side(python: &Path, dir: &Path, n: usize, f: f64, sets: &[Setting], t
         return Err(format!("the Mitsuba driver failed ({st})"));
     }
     let mdir = dir.join("mitsuba");
-    let idx: Value = serde_json::from_str(&std::fs::read_to_string(mdir.join("mitsuba.json")).map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
+    let idx: Value =
+        serde_json::from_str(&std::fs::read_to_string(mdir.join("mitsuba.json")).map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
     let renders = idx["renders"].as_array().ok_or("mitsuba.json: no renders")?;
     let get = |name: &str| renders.iter().find(|r| r["name"] == name).ok_or(format!("mitsuba.json: no render {name}"));
-    let files = |r: &Value| -> Vec<PathBuf> { r["files"].as_array().map(|a| a.iter().filter_map(|f| f.as_str()).map(|f| mdir.join(f)).collect()).unwrap_or_default() };
+    let files = |r: &Value| -> Vec<PathBuf> {
+        r["files"].as_array().map(|a| a.iter().filter_map(|f| f.as_str()).map(|f| mdir.join(f)).collect()).unwrap_or_default()
+    };
     let one = |name: &str, ch: usize| -> Result<Vec<f32>, String> { read_f32(&files(get(name)?)[0], n, ch) };
     let depth = one("depth", 1)?.iter().map(|&v| v as f64).collect();
     let direct = one("direct", 1)?.iter().map(|&v| v as f64).collect();
@@ -685,12 +734,18 @@ fn mitsuba_side(python: &Path, dir: &Path, n: usize, f: f64, sets: &[Setting], t
     // direct light alone from the same camera rays.
     let read = |name: &str| -> Result<(Passes, Passes), String> {
         let r = get(name)?;
-        let mut p = Passes { spp_per_pass: r["spp"].as_u64().unwrap_or(0) as u32, seconds: r["seconds"].as_f64().unwrap_or(0.0), ..Default::default() };
+        let mut p = Passes {
+            spp_per_pass: r["spp"].as_u64().unwrap_or(0) as u32,
+            seconds: r["seconds"].as_f64().unwrap_or(0.0),
+            ..Default::default()
+        };
         let mut d = p.clone();
         let secs = |k: &str| r[k].as_array().map(|a| a.iter().filter_map(|x| x.as_f64()).collect()).unwrap_or_default();
         p.pass_seconds = secs("pass_seconds");
         d.pass_seconds = secs("direct_pass_seconds");
-        let list = |k: &str| -> Vec<PathBuf> { r[k].as_array().map(|a| a.iter().filter_map(|f| f.as_str()).map(|f| mdir.join(f)).collect()).unwrap_or_default() };
+        let list = |k: &str| -> Vec<PathBuf> {
+            r[k].as_array().map(|a| a.iter().filter_map(|f| f.as_str()).map(|f| mdir.join(f)).collect()).unwrap_or_default()
+        };
         for (q, key) in [(&mut p, "files"), (&mut d, "direct_files")] {
             for file in list(key) {
                 let v = read_f32(&file, n, 3)?;
@@ -723,7 +778,12 @@ fn mitsuba_side(python: &Path, dir: &Path, n: usize, f: f64, sets: &[Setting], t
         multipath.push(p);
     }
     let (timing, timing_direct) = timing.iter().map(|t| read(&format!("timing_{t}"))).collect::<Result<Vec<_>, _>>()?.into_iter().unzip();
-    let grid_direct = Passes { re: vec![(0..n).map(|i| d2[3 * i] as f64).collect()], im: vec![(0..n).map(|i| d2[3 * i + 1] as f64).collect()], spp_per_pass: SUBPIXEL_N * SUBPIXEL_N, ..Default::default() };
+    let grid_direct = Passes {
+        re: vec![(0..n).map(|i| d2[3 * i] as f64).collect()],
+        im: vec![(0..n).map(|i| d2[3 * i + 1] as f64).collect()],
+        spp_per_pass: SUBPIXEL_N * SUBPIXEL_N,
+        ..Default::default()
+    };
     Ok(Side { depth, direct, direct_range, multipath, timing, timing_direct, grid_direct })
 }
 
@@ -736,16 +796,20 @@ fn mitsuba_side(python: &Path, dir: &Path, n: usize, f: f64, sets: &[Setting], t
 fn timing_curve(points: &[NoisePoint], what: &str) -> Value {
     let pts: Vec<Value> = points.iter().map(|p| json!({"spp": p.spp, "seconds_per_frame": p.seconds_per_frame, "pixel_noise_median_mm": p.median_mm, "pixel_noise_p95_mm": p.p95_mm, "mean_range_error_mm": p.mean_error_mm})).collect();
     let (Some(first), Some(last)) = (points.first(), points.last()) else { return json!({"what": what, "points": pts}) };
-    let exponent = if last.spp != first.spp { (last.median_mm / first.median_mm).ln() / (last.spp as f64 / first.spp as f64).ln() } else { f64::NAN };
+    let exponent =
+        if last.spp != first.spp { (last.median_mm / first.median_mm).ln() / (last.spp as f64 / first.spp as f64).ln() } else { f64::NAN };
     let (s_med, t_med) = last.at_target(last.median_mm, TIMING_TARGET_MM);
     let (s_p95, t_p95) = last.at_target(last.p95_mm, TIMING_TARGET_MM);
-    let bracket = points.windows(2).find(|w| w[0].median_mm >= TIMING_TARGET_MM && w[1].median_mm <= TIMING_TARGET_MM && w[1].spp > w[0].spp).map(|w| {
-        let (a, b) = (&w[0], &w[1]);
-        let ls = (b.spp as f64 / a.spp as f64).ln();
-        let s = a.spp as f64 * ((a.median_mm / TIMING_TARGET_MM).ln() / (a.median_mm / b.median_mm).ln() * ls).exp();
-        let t = a.seconds_per_frame * (s / a.spp as f64).powf((b.seconds_per_frame / a.seconds_per_frame).ln() / ls);
-        (s, t)
-    });
+    let bracket = points
+        .windows(2)
+        .find(|w| w[0].median_mm >= TIMING_TARGET_MM && w[1].median_mm <= TIMING_TARGET_MM && w[1].spp > w[0].spp)
+        .map(|w| {
+            let (a, b) = (&w[0], &w[1]);
+            let ls = (b.spp as f64 / a.spp as f64).ln();
+            let s = a.spp as f64 * ((a.median_mm / TIMING_TARGET_MM).ln() / (a.median_mm / b.median_mm).ln() * ls).exp();
+            let t = a.seconds_per_frame * (s / a.spp as f64).powf((b.seconds_per_frame / a.seconds_per_frame).ln() / ls);
+            (s, t)
+        });
     json!({
         "what": what, "points": pts, "noise_exponent": exponent,
         "spp_to_target_median_pixel": s_med, "seconds_to_target_median_pixel": t_med,
@@ -789,13 +853,21 @@ fn mitsuba_noise_points(mi: &Side, grid: &Passes, spps: &[u32], f: f64, indirect
                 .collect();
             let mean_err = draws.iter().map(|d| px.iter().map(|&i| d[i]).sum::<f64>()).sum::<f64>() / (m * px.len() as f64) * 1e3;
             sd.sort_by(f64::total_cmp);
-            NoisePoint { spp, seconds_per_frame: quantile(secs, 0.5), median_mm: sd[sd.len() / 2], p95_mm: sd[sd.len() * 95 / 100], mean_error_mm: mean_err }
+            NoisePoint {
+                spp,
+                seconds_per_frame: quantile(secs, 0.5),
+                median_mm: sd[sd.len() / 2],
+                p95_mm: sd[sd.len() * 95 / 100],
+                mean_error_mm: mean_err,
+            }
         })
         .collect()
 }
 
 fn machine() -> Value {
-    let cpu = std::fs::read_to_string("/proc/cpuinfo").ok().and_then(|t| t.lines().find(|l| l.starts_with("model name")).and_then(|l| l.split_once(':')).map(|(_, v)| v.trim().to_string()));
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| t.lines().find(|l| l.starts_with("model name")).and_then(|l| l.split_once(':')).map(|(_, v)| v.trim().to_string()));
     let load = std::fs::read_to_string("/proc/loadavg").ok().map(|t| t.split_whitespace().take(3).collect::<Vec<_>>().join(" "));
     json!({"cpu": cpu, "threads": rayon::current_num_threads(), "load_average_1_5_15_min": load})
 }
@@ -823,7 +895,8 @@ fn timing(scene: &Scene, mesh: &Mesh, opt: &Options, mi: &Side, f: f64) -> Resul
         }
         Ok(pts)
     };
-    let mut rm = Renderer::with_geometry(scene, CameraProfile::load("ideal", &sub).map_err(e)?, SceneGeometry::from_mesh_sided(mesh, true)).map_err(e)?;
+    let mut rm = Renderer::with_geometry(scene, CameraProfile::load("ideal", &sub).map_err(e)?, SceneGeometry::from_mesh_sided(mesh, true))
+        .map_err(e)?;
     let tm = curve(&mut rm)?;
     let mut ra = Renderer::new(scene, CameraProfile::load("ideal", &[]).map_err(e)?).map_err(e)?;
     let ta = curve(&mut ra)?;
@@ -882,7 +955,20 @@ fn world_mesh(local: &Mesh, origin: glam::DVec3) -> Mesh {
 /// Writes spec.json and the PLYs of `mesh` (in the frame of `origin`, see
 /// [`local_f32_mesh`]); returns the spec.
 #[allow(clippy::too_many_arguments)]
-fn export(dir: &Path, scene_name: &str, mesh: &Mesh, origin: glam::DVec3, r: &Renderer, frame: usize, sets: &[Setting], spp: &[u32], perturb: (f64, f64), seed: u64, timing: &[u32], timing_draws: usize) -> Result<Value, String> {
+fn export(
+    dir: &Path,
+    scene_name: &str,
+    mesh: &Mesh,
+    origin: glam::DVec3,
+    r: &Renderer,
+    frame: usize,
+    sets: &[Setting],
+    spp: &[u32],
+    perturb: (f64, f64),
+    seed: u64,
+    timing: &[u32],
+    timing_draws: usize,
+) -> Result<Value, String> {
     let cam = &r.camera;
     if (cam.fx - cam.fy).abs() > 1e-9 || cam.distortion != Default::default() {
         return Err("crosscheck supports square pixels without distortion only".into());
@@ -967,7 +1053,8 @@ pub fn run(opt: &Options) -> Result<(String, bool), String> {
         sets.retain(|s| s.checked);
     }
     let spp: Vec<u32> = sets.iter().map(|s| if s.checked { opt.spp } else { opt.spp_unlimited.unwrap_or(opt.spp) }).collect();
-    let mi_spp: Vec<u32> = sets.iter().map(|s| if s.checked { opt.mitsuba_spp.unwrap_or(opt.spp) } else { opt.spp_unlimited.unwrap_or(opt.spp) }).collect();
+    let mi_spp: Vec<u32> =
+        sets.iter().map(|s| if s.checked { opt.mitsuba_spp.unwrap_or(opt.spp) } else { opt.spp_unlimited.unwrap_or(opt.spp) }).collect();
     if !opt.timing.is_empty() && opt.timing_draws < 2 {
         return Err("--timing needs at least 2 draws".into());
     }
@@ -982,10 +1069,22 @@ pub fn run(opt: &Options) -> Result<(String, bool), String> {
     let mi = mitsuba_side(&py, &opt.out, w * h, r.profile.modulation_hz, &sets, &opt.timing)?;
     let t_mi = t0.elapsed().as_secs_f64();
     let t0 = Instant::now();
-    let (mesh_side, label, _) = tofpipe_side(&scene, || Some(SceneGeometry::from_mesh_sided(&mesh, true)), opt.frame, &sets, &spp, opt.seed)?;
+    let (mesh_side, label, _) =
+        tofpipe_side(&scene, || Some(SceneGeometry::from_mesh_sided(&mesh, true)), opt.frame, &sets, &spp, opt.seed)?;
     let (an_side, label_an, cos_an) = tofpipe_side(&scene, || None, opt.frame, &sets[..0], &[], opt.seed)?;
     let t_tof = t0.elapsed().as_secs_f64();
-    let fr = Frame { width: w, height: h, cx: r.camera.cx, cy: r.camera.cy, modulation_hz: r.profile.modulation_hz, label, label_analytic: label_an, cos_analytic: cos_an, sagitta_m: mesh.sagitta_m, bulge_m: mesh.bulge_m };
+    let fr = Frame {
+        width: w,
+        height: h,
+        cx: r.camera.cx,
+        cy: r.camera.cy,
+        modulation_hz: r.profile.modulation_hz,
+        label,
+        label_analytic: label_an,
+        cos_analytic: cos_an,
+        sagitta_m: mesh.sagitta_m,
+        bulge_m: mesh.bulge_m,
+    };
     let mut report = compare(&fr, &mesh_side, &an_side, &mi, &sets, opt.check_regions);
     if !opt.timing.is_empty() {
         let t = timing(&scene, &mesh, opt, &mi, r.profile.modulation_hz)?;
@@ -1023,7 +1122,16 @@ pub fn run(opt: &Options) -> Result<(String, bool), String> {
         o.insert("perturb".into(), json!({"albedo_factor": perturb.0, "camera_offset_m": perturb.1}));
         o.insert("mitsuba_seconds".into(), json!(t_mi));
         o.insert("tofpipe_seconds".into(), json!(t_tof));
-        o.insert("maps".into(), json!(["depth_diff.png (+-0.5 mm)", "depth_analytic_diff.png (+-0.5 mm)", "amplitude_rel_diff.png (+-0.5 %)", "multipath_<setting>_diff.png (+-5 mm)", "multipath_<setting>_range_error_{tofpipe,mitsuba}.f32 (m, raw little-endian f32, row-major)"]));
+        o.insert(
+            "maps".into(),
+            json!([
+                "depth_diff.png (+-0.5 mm)",
+                "depth_analytic_diff.png (+-0.5 mm)",
+                "amplitude_rel_diff.png (+-0.5 %)",
+                "multipath_<setting>_diff.png (+-5 mm)",
+                "multipath_<setting>_range_error_{tofpipe,mitsuba}.f32 (m, raw little-endian f32, row-major)"
+            ]),
+        );
     }
     write_json_atomic(&opt.out.join("report.json"), &report).map_err(|e| e.to_string())?;
     let agree = report["agree"].as_bool().unwrap_or(false);
@@ -1042,9 +1150,30 @@ pub fn summary(r: &Value, out: &Path, seconds: f64) -> String {
         seconds,
         if r["agree"].as_bool() == Some(true) { "AGREE" } else { "MISMATCH" }
     );
-    s += &format!("  depth, shared mesh:   max |diff| {:.4} mm (tol {DEPTH_TOL_MM}), {} crack pixels (edge leaks, raw max {:.1} mm)\n", g("depth_max_abs_mm"), r["depth_crack_pixels"], g("depth_max_abs_mm_including_cracks"));
-    s += &format!("  depth, analytic:      normal gap {:.4}..{:.4} mm (-{:.4}..{:.4}), max |diff| along ray {:.3} mm, {} pixels see another surface, {} at opening rims\n", g("depth_analytic_normal_gap_min_mm"), g("depth_analytic_normal_gap_max_mm"), g("bulge_mm"), g("sagitta_mm"), g("depth_analytic_max_abs_mm"), r["depth_analytic_other_surface_pixels"], r["depth_analytic_opening_rim_pixels"]);
-    s += &format!("  amplitude (scale {}): max rel {:.2e} (tol {AMPLITUDE_TOL_REL}), fitted scale {:.6}, {} outlier pixels; analytic p95 rel {:.2e}\n", g("amplitude_scale"), g("amplitude_max_rel"), g("amplitude_scale_fitted_median"), r["amplitude_outlier_pixels"], g("amplitude_analytic_p95_rel"));
+    s += &format!(
+        "  depth, shared mesh:   max |diff| {:.4} mm (tol {DEPTH_TOL_MM}), {} crack pixels (edge leaks, raw max {:.1} mm)\n",
+        g("depth_max_abs_mm"),
+        r["depth_crack_pixels"],
+        g("depth_max_abs_mm_including_cracks")
+    );
+    s += &format!(
+        "  depth, analytic:      normal gap {:.4}..{:.4} mm (-{:.4}..{:.4}), max |diff| along ray {:.3} mm, {} pixels see another surface, {} at opening rims\n",
+        g("depth_analytic_normal_gap_min_mm"),
+        g("depth_analytic_normal_gap_max_mm"),
+        g("bulge_mm"),
+        g("sagitta_mm"),
+        g("depth_analytic_max_abs_mm"),
+        r["depth_analytic_other_surface_pixels"],
+        r["depth_analytic_opening_rim_pixels"]
+    );
+    s += &format!(
+        "  amplitude (scale {}): max rel {:.2e} (tol {AMPLITUDE_TOL_REL}), fitted scale {:.6}, {} outlier pixels; analytic p95 rel {:.2e}\n",
+        g("amplitude_scale"),
+        g("amplitude_max_rel"),
+        g("amplitude_scale_fitted_median"),
+        r["amplitude_outlier_pixels"],
+        g("amplitude_analytic_p95_rel")
+    );
     s += "  multipath range error, image mean (mm, jackknife)  tofpipe    mitsuba     |diff| mean  p95   regions\n";
     if let Some(m) = r["multipath"].as_object() {
         for (k, v) in m {
@@ -1060,27 +1189,67 @@ pub fn summary(r: &Value, out: &Path, seconds: f64) -> String {
                 f("mitsuba_mean_range_error_se_mm"),
                 f("multipath_mean_abs_diff_mm"),
                 f("multipath_p95_abs_diff_mm"),
-                if v["all_regions_within"].as_bool() == Some(true) { "all within" } else if v["checked"].as_bool() == Some(true) { "OUTSIDE" } else { "differ (reported only)" }
+                if v["all_regions_within"].as_bool() == Some(true) {
+                    "all within"
+                } else if v["checked"].as_bool() == Some(true) {
+                    "OUTSIDE"
+                } else {
+                    "differ (reported only)"
+                }
             );
         }
     }
     if let Some(m) = r["multipath"].as_object() {
         for (k, v) in m {
             if let Some(w) = v["worst_region"].as_str() {
-                s += &format!("    {k:10} worst region {w}{}\n", if v["all_regions_noise_small_enough"].as_bool() == Some(false) { " [some regions too noisy or unconverged to judge]" } else { "" });
+                s += &format!(
+                    "    {k:10} worst region {w}{}\n",
+                    if v["all_regions_noise_small_enough"].as_bool() == Some(false) {
+                        " [some regions too noisy or unconverged to judge]"
+                    } else {
+                        ""
+                    }
+                );
             }
         }
     }
     if let Some(t) = r["timing"].as_object() {
-        s += &format!("  time to {} mm per-pixel noise (median pixel), one bounce, {} draws per point, {} threads, {}:\n", t["target_mm"], t["draws"], t["machine_after"]["threads"], t["machine_after"]["cpu"].as_str().unwrap_or("?"));
+        s += &format!(
+            "  time to {} mm per-pixel noise (median pixel), one bounce, {} draws per point, {} threads, {}:\n",
+            t["target_mm"],
+            t["draws"],
+            t["machine_after"]["threads"],
+            t["machine_after"]["cpu"].as_str().unwrap_or("?")
+        );
         for key in ["tofpipe_mesh_subpixel", "tofpipe_analytic_centre", "mitsuba", "mitsuba_indirect_only"] {
             let c = &t[key];
-            let pts: Vec<String> = c["points"].as_array().map(|a| a.iter().map(|p| format!("S={} {:.2} mm {:.2} s", p["spp"], p["pixel_noise_median_mm"].as_f64().unwrap_or(f64::NAN), p["seconds_per_frame"].as_f64().unwrap_or(f64::NAN))).collect()).unwrap_or_default();
-            let interp = match (c["spp_to_target_median_pixel_interpolated"].as_f64(), c["seconds_to_target_median_pixel_interpolated"].as_f64()) {
-                (Some(s), Some(t)) => format!("; interpolated S = {s:.0}, {t:.2} s"),
-                _ => String::new(),
-            };
-            s += &format!("    {key:24} 1/sqrt(S) law: S = {:6.0}, {:7.2} s per frame{interp} (exponent {:.2}; {})\n", c["spp_to_target_median_pixel"].as_f64().unwrap_or(f64::NAN), c["seconds_to_target_median_pixel"].as_f64().unwrap_or(f64::NAN), c["noise_exponent"].as_f64().unwrap_or(f64::NAN), pts.join(", "));
+            let pts: Vec<String> = c["points"]
+                .as_array()
+                .map(|a| {
+                    a.iter()
+                        .map(|p| {
+                            format!(
+                                "S={} {:.2} mm {:.2} s",
+                                p["spp"],
+                                p["pixel_noise_median_mm"].as_f64().unwrap_or(f64::NAN),
+                                p["seconds_per_frame"].as_f64().unwrap_or(f64::NAN)
+                            )
+                        })
+                        .collect()
+                })
+                .unwrap_or_default();
+            let interp =
+                match (c["spp_to_target_median_pixel_interpolated"].as_f64(), c["seconds_to_target_median_pixel_interpolated"].as_f64()) {
+                    (Some(s), Some(t)) => format!("; interpolated S = {s:.0}, {t:.2} s"),
+                    _ => String::new(),
+                };
+            s += &format!(
+                "    {key:24} 1/sqrt(S) law: S = {:6.0}, {:7.2} s per frame{interp} (exponent {:.2}; {})\n",
+                c["spp_to_target_median_pixel"].as_f64().unwrap_or(f64::NAN),
+                c["seconds_to_target_median_pixel"].as_f64().unwrap_or(f64::NAN),
+                c["noise_exponent"].as_f64().unwrap_or(f64::NAN),
+                pts.join(", ")
+            );
         }
     }
     if let Some(f) = r["failures"].as_array() {
@@ -1110,12 +1279,31 @@ mod tests {
             p.re.push(l.iter().zip(&direct).map(|(l, a)| a * (k * l).cos()).collect());
             p.im.push(l.iter().zip(&direct).map(|(l, a)| -a * (k * l).sin()).collect());
         }
-        Side { direct_range: depth.clone(), depth, direct, multipath: vec![p.clone(), p], timing: Vec::new(), timing_direct: Vec::new(), grid_direct: Passes::default() }
+        Side {
+            direct_range: depth.clone(),
+            depth,
+            direct,
+            multipath: vec![p.clone(), p],
+            timing: Vec::new(),
+            timing_direct: Vec::new(),
+            grid_direct: Passes::default(),
+        }
     }
 
     fn frame(w: usize, h: usize) -> Frame {
         let n = w * h;
-        Frame { width: w, height: h, cx: (w as f64 - 1.0) / 2.0, cy: (h as f64 - 1.0) / 2.0, modulation_hz: 20e6, label: vec![1.0; n], label_analytic: vec![1.0; n], cos_analytic: vec![0.5; n], sagitta_m: 1.5e-5, bulge_m: 0.0 }
+        Frame {
+            width: w,
+            height: h,
+            cx: (w as f64 - 1.0) / 2.0,
+            cy: (h as f64 - 1.0) / 2.0,
+            modulation_hz: 20e6,
+            label: vec![1.0; n],
+            label_analytic: vec![1.0; n],
+            cos_analytic: vec![0.5; n],
+            sagitta_m: 1.5e-5,
+            bulge_m: 0.0,
+        }
     }
 
     #[test]
@@ -1175,7 +1363,13 @@ mod tests {
         let st = region_stat(&e, &px);
         let to_m = C / (4.0 * std::f64::consts::PI * f);
         let expected_bias = -a * a / (2.0 * k as f64) * to_m;
-        eprintln!("plain {:.2} mm, corrected {:.2} +- {:.2} mm, expected bias {:.2} mm", st.plain * 1e3, st.mean * 1e3, st.se * 1e3, expected_bias * 1e3);
+        eprintln!(
+            "plain {:.2} mm, corrected {:.2} +- {:.2} mm, expected bias {:.2} mm",
+            st.plain * 1e3,
+            st.mean * 1e3,
+            st.se * 1e3,
+            expected_bias * 1e3
+        );
         assert!((st.plain - expected_bias).abs() < 0.2 * expected_bias.abs(), "plain {} vs {expected_bias}", st.plain);
         // Residual after the correction: O(1/k^2) plus the noise of the
         // mean (se, ~0.6 mm here).

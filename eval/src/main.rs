@@ -164,7 +164,11 @@ enum Command {
 
 fn progress_bar(len: usize, what: &str) -> ProgressBar {
     let bar = ProgressBar::new(len as u64);
-    bar.set_style(ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} frames, {per_sec}, eta {eta}").unwrap_or_else(|_| ProgressStyle::default_bar()).progress_chars("=> "));
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} frames, {per_sec}, eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
     bar.set_message(what.to_string());
     bar
 }
@@ -193,7 +197,9 @@ fn render(opts: &RenderOptions) -> Result<String, String> {
 
 fn run(cli: Cli) -> Result<String, String> {
     match cli.command {
-        Command::Render { scene, out, camera, frames, seed, sets, no_preview } => render(&RenderOptions { scene, out, camera, sets, frames, seed, previews: !no_preview }),
+        Command::Render { scene, out, camera, frames, seed, sets, no_preview } => {
+            render(&RenderOptions { scene, out, camera, sets, frames, seed, previews: !no_preview })
+        }
         Command::Demo { out, camera } => {
             let scene = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes/network.toml");
             let scene = if scene.exists() { scene } else { PathBuf::from("scenes/network.toml") };
@@ -204,16 +210,55 @@ fn run(cli: Cli) -> Result<String, String> {
             let net = tofpipe_sim::network::Network::build(&s).map_err(|e| e.to_string())?;
             let mesh = tofpipe_sim::mesh::tessellate(&net, segments).map_err(|e| e.to_string())?;
             mesh.write_ply(&out).map_err(|e| e.to_string())?;
-            Ok(format!("wrote {} triangles ({} segments, sagitta {:.1} um) to {}", mesh.triangles.len(), segments, mesh.sagitta_m * 1e6, out.display()))
+            Ok(format!(
+                "wrote {} triangles ({} segments, sagitta {:.1} um) to {}",
+                mesh.triangles.len(),
+                segments,
+                mesh.sagitta_m * 1e6,
+                out.display()
+            ))
         }
         Command::Navigate { data, out, config, debug } => navigate::run(&data, &out, config.as_deref(), debug),
-        Command::Crosscheck { scene, frame, spp, mitsuba_spp, spp_unlimited, segments, unlimited_bounces, out, perturb, python, seed, image_mean_only, timing, timing_draws, like_for_like } => {
-            let (text, agree) = crosscheck::run(&crosscheck::Options { scene, frame, spp, mitsuba_spp, spp_unlimited, segments, tof_unlimited_bounces: unlimited_bounces, out, perturb, python, seed, check_regions: !image_mean_only, timing, timing_draws, like_for_like })?;
+        Command::Crosscheck {
+            scene,
+            frame,
+            spp,
+            mitsuba_spp,
+            spp_unlimited,
+            segments,
+            unlimited_bounces,
+            out,
+            perturb,
+            python,
+            seed,
+            image_mean_only,
+            timing,
+            timing_draws,
+            like_for_like,
+        } => {
+            let (text, agree) = crosscheck::run(&crosscheck::Options {
+                scene,
+                frame,
+                spp,
+                mitsuba_spp,
+                spp_unlimited,
+                segments,
+                tof_unlimited_bounces: unlimited_bounces,
+                out,
+                perturb,
+                python,
+                seed,
+                check_regions: !image_mean_only,
+                timing,
+                timing_draws,
+                like_for_like,
+            })?;
             if agree { Ok(text) } else { Err(format!("{text}\ncrosscheck: MISMATCH")) }
         }
         Command::Bench { scene, camera, seconds, sets, multipath, spp, draws } => match multipath {
             Some(b) => {
-                let path = scene.first().cloned().unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes/straight.toml"));
+                let path =
+                    scene.first().cloned().unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes/straight.toml"));
                 bench::multipath(&path, b, &spp, draws.max(2), 2.0)
             }
             None => bench::run(&scene, &camera, &sets, seconds),

@@ -73,7 +73,11 @@ fn good_scene_renders() {
 
 #[test]
 fn unknown_field_is_named_with_its_line() {
-    expect_error(&GOOD.replace("to = \"b\"\n", "to = \"b\"\ncolour = 3\n"), 14, &["unknown field `colour`", "expected one of", "diameter_m"]);
+    expect_error(
+        &GOOD.replace("to = \"b\"\n", "to = \"b\"\ncolour = 3\n"),
+        14,
+        &["unknown field `colour`", "expected one of", "diameter_m"],
+    );
 }
 
 #[test]
@@ -99,7 +103,12 @@ fn obstacle_that_does_not_fit() {
 
 #[test]
 fn route_not_connected() {
-    let text = GOOD.replace("[trajectory]", "[[nodes]]\nid = \"c\"\nposition = [0.0, 3.0, 0.0]\n[[pipes]]\nid = \"q\"\nfrom = \"a\"\nto = \"c\"\n[trajectory]").replace("route = [\"a\", \"b\"]", "route = [\"b\", \"c\"]");
+    let text = GOOD
+        .replace(
+            "[trajectory]",
+            "[[nodes]]\nid = \"c\"\nposition = [0.0, 3.0, 0.0]\n[[pipes]]\nid = \"q\"\nfrom = \"a\"\nto = \"c\"\n[trajectory]",
+        )
+        .replace("route = [\"a\", \"b\"]", "route = [\"b\", \"c\"]");
     expect_error(&text, 28, &["route is not connected", "no pipe joins \"b\" and \"c\""]);
 }
 
@@ -141,14 +150,26 @@ fn refuses_to_overwrite_a_folder_that_is_not_a_dataset() {
 fn frames_option_renders_n_draws_of_a_single_pose_and_a_prefix_of_a_trajectory() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("s");
-    let o = bin().args(["render", "--frames", "3", "--no-preview", "--scene"]).arg(root().join("scenes/straight.toml")).arg("--out").arg(&out).output().unwrap();
+    let o = bin()
+        .args(["render", "--frames", "3", "--no-preview", "--scene"])
+        .arg(root().join("scenes/straight.toml"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
     assert!(o.status.success());
     let ds = tofpipe_core::dataset::Dataset::open(&out).unwrap();
     assert_eq!(ds.len(), 3);
     assert_eq!(ds.meta.frames[2].pose, ds.meta.frames[0].pose);
     assert!(!out.join("preview").exists());
     let out = tmp.path().join("t");
-    let o = bin().args(["render", "--frames", "4", "--scene"]).arg(root().join("scenes/t_junction.toml")).arg("--out").arg(&out).output().unwrap();
+    let o = bin()
+        .args(["render", "--frames", "4", "--scene"])
+        .arg(root().join("scenes/t_junction.toml"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
     assert!(o.status.success());
     let ds = tofpipe_core::dataset::Dataset::open(&out).unwrap();
     assert_eq!(ds.len(), 4);
@@ -160,7 +181,13 @@ fn frames_option_renders_n_draws_of_a_single_pose_and_a_prefix_of_a_trajectory()
 fn mesh_export_writes_a_ply() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("t.ply");
-    let o = bin().args(["mesh", "--segments", "64", "--scene"]).arg(root().join("scenes/t_junction.toml")).arg("--out").arg(&out).output().unwrap();
+    let o = bin()
+        .args(["mesh", "--segments", "64", "--scene"])
+        .arg(root().join("scenes/t_junction.toml"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let bytes = std::fs::read(&out).unwrap();
     let header_end = bytes.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;

@@ -87,17 +87,58 @@ fn cpu_report() {
     let mut frame = 0u64;
     println!("\nCPU time per 176 x 144 frame, all threads ({} rayon threads):", rayon::current_num_threads());
     let rows: Vec<(&str, f64)> = vec![
-        ("sr3000 full read-out", cpu_per_iter(|| { frame += 1; black_box(c.full.read_out(&c.light, 1, frame)); }, 4.0)),
-        ("sr3000 read-out without PSF", cpu_per_iter(|| { frame += 1; black_box(c.no_psf.read_out(&c.light, 1, frame)); }, 4.0)),
-        ("PSF step alone", cpu_per_iter(|| { let mut l = c.light.clone(); black_box(psf.apply(&mut l)); }, 4.0)),
-        ("ideal read-out", cpu_per_iter(|| { black_box(c.ideal.read_out(&c.light, 1, 0)); }, 3.0)),
-        ("calibration: libm atan2 + hypot per pixel", cpu_per_iter(|| {
-            let mut s = 0.0;
-            for &(x, y) in black_box(&xs) {
-                s += y.atan2(x) + x.hypot(y);
-            }
-            black_box(s);
-        }, 3.0)),
+        (
+            "sr3000 full read-out",
+            cpu_per_iter(
+                || {
+                    frame += 1;
+                    black_box(c.full.read_out(&c.light, 1, frame));
+                },
+                4.0,
+            ),
+        ),
+        (
+            "sr3000 read-out without PSF",
+            cpu_per_iter(
+                || {
+                    frame += 1;
+                    black_box(c.no_psf.read_out(&c.light, 1, frame));
+                },
+                4.0,
+            ),
+        ),
+        (
+            "PSF step alone",
+            cpu_per_iter(
+                || {
+                    let mut l = c.light.clone();
+                    black_box(psf.apply(&mut l));
+                },
+                4.0,
+            ),
+        ),
+        (
+            "ideal read-out",
+            cpu_per_iter(
+                || {
+                    black_box(c.ideal.read_out(&c.light, 1, 0));
+                },
+                3.0,
+            ),
+        ),
+        (
+            "calibration: libm atan2 + hypot per pixel",
+            cpu_per_iter(
+                || {
+                    let mut s = 0.0;
+                    for &(x, y) in black_box(&xs) {
+                        s += y.atan2(x) + x.hypot(y);
+                    }
+                    black_box(s);
+                },
+                3.0,
+            ),
+        ),
     ];
     for (name, t) in rows {
         println!("  {name:45} {:8.3} ms", t * 1e3);
@@ -123,9 +164,7 @@ fn bench(c: &mut Criterion) {
     c.bench_function("sensor/psf_step_176x144", |b| {
         b.iter_batched_ref(|| light.clone(), |l| black_box(psf.apply(l)), criterion::BatchSize::SmallInput)
     });
-    c.bench_function("sensor/ideal_readout_176x144", |b| {
-        b.iter(|| black_box(ideal.read_out(black_box(&light), 1, 0)))
-    });
+    c.bench_function("sensor/ideal_readout_176x144", |b| b.iter(|| black_box(ideal.read_out(black_box(&light), 1, 0))));
 }
 
 criterion_group!(benches, bench);

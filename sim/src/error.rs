@@ -17,11 +17,7 @@ pub enum SimError {
     /// A scene or profile file that does not parse, or holds an invalid value.
     /// `line` is 1-based; `field` names the offending key.
     #[error("{}{}: {message}", path.display(), line.map(|l| format!(":{l}")).unwrap_or_default())]
-    Input {
-        path: PathBuf,
-        line: Option<usize>,
-        message: String,
-    },
+    Input { path: PathBuf, line: Option<usize>, message: String },
     /// A camera profile that cannot be found.
     #[error("unknown camera profile `{name}`: give one of {known} or a path to a .toml file")]
     UnknownProfile { name: String, known: String },

@@ -11,8 +11,8 @@
 use crate::lanes::{F4, V4};
 use crate::network::{Network, NodeKind};
 use crate::quartic;
-use crate::sensor::trig;
 use crate::scene::ObstacleKind;
+use crate::sensor::trig;
 use glam::{DVec3, Vec3A};
 use obvhs::{BvhBuildParams, aabb::Aabb, cwbvh::CwBvh, ray::Ray};
 use tofpipe_core::frame::Label;
@@ -119,7 +119,12 @@ impl Hits4 {
     /// Lane `k` as a [`Hit`].
     #[inline(always)]
     pub fn lane(&self, k: usize) -> Option<Hit> {
-        (self.prim[k] != Self::NONE).then(|| Hit { t: self.t.0[k], point: self.point.lane(k), normal: self.normal.lane(k), prim: self.prim[k] as usize })
+        (self.prim[k] != Self::NONE).then(|| Hit {
+            t: self.t.0[k],
+            point: self.point.lane(k),
+            normal: self.normal.lane(k),
+            prim: self.prim[k] as usize,
+        })
     }
 }
 
@@ -129,7 +134,8 @@ impl Primitive {
         match &self.shape {
             Shape::Cylinder { a, u, len, r } => {
                 let b = *a + *u * *len;
-                let e = DVec3::new((1.0 - u.x * u.x).max(0.0).sqrt(), (1.0 - u.y * u.y).max(0.0).sqrt(), (1.0 - u.z * u.z).max(0.0).sqrt()) * *r;
+                let e = DVec3::new((1.0 - u.x * u.x).max(0.0).sqrt(), (1.0 - u.y * u.y).max(0.0).sqrt(), (1.0 - u.z * u.z).max(0.0).sqrt())
+                    * *r;
                 (a.min(b) - e, a.max(b) + e)
             }
             Shape::Torus { c, n, e1, e2, major, minor, angle } => {
@@ -149,7 +155,8 @@ impl Primitive {
                 (lo - (minor + sag), hi + (minor + sag))
             }
             Shape::Disk { c, n, r } => {
-                let e = DVec3::new((1.0 - n.x * n.x).max(0.0).sqrt(), (1.0 - n.y * n.y).max(0.0).sqrt(), (1.0 - n.z * n.z).max(0.0).sqrt()) * *r;
+                let e = DVec3::new((1.0 - n.x * n.x).max(0.0).sqrt(), (1.0 - n.y * n.y).max(0.0).sqrt(), (1.0 - n.z * n.z).max(0.0).sqrt())
+                    * *r;
                 (*c - e, *c + e)
             }
             Shape::Box { c, axes, half } => {
@@ -423,7 +430,12 @@ impl SceneGeometry {
             let (a, b) = r.cylinder_ends(&net.nodes);
             let len = (b - a).length();
             if len > 1e-9 {
-                prims.push(Primitive { shape: Shape::Cylinder { a, u: r.dir, len, r: r.radius }, albedo: r.albedo, owner: Owner::Run(ri), clip: Vec::new() });
+                prims.push(Primitive {
+                    shape: Shape::Cylinder { a, u: r.dir, len, r: r.radius },
+                    albedo: r.albedo,
+                    owner: Owner::Run(ri),
+                    clip: Vec::new(),
+                });
             }
         }
         for (ni, n) in net.nodes.iter().enumerate() {
@@ -436,7 +448,12 @@ impl SceneGeometry {
                 }),
                 NodeKind::End { closed: true, albedo } => {
                     let r = &net.runs[n.runs[0]];
-                    prims.push(Primitive { shape: Shape::Disk { c: n.position, n: r.dir_from(ni), r: r.radius }, albedo: *albedo, owner: Owner::Cap(ni), clip: Vec::new() });
+                    prims.push(Primitive {
+                        shape: Shape::Disk { c: n.position, n: r.dir_from(ni), r: r.radius },
+                        albedo: *albedo,
+                        owner: Owner::Cap(ni),
+                        clip: Vec::new(),
+                    });
                 }
                 _ => {}
             }
@@ -452,7 +469,12 @@ impl SceneGeometry {
                 // the pipe wall itself.
                 let r = net.runs[o.run].radius;
                 for s in [-1.0, 1.0] {
-                    prims.push(Primitive { shape: Shape::Disk { c: o.centre + o.axes[0] * (s * o.half[0]), n: o.axes[0] * s, r }, albedo: o.albedo, owner: Owner::Obstacle(oi), clip: Vec::new() });
+                    prims.push(Primitive {
+                        shape: Shape::Disk { c: o.centre + o.axes[0] * (s * o.half[0]), n: o.axes[0] * s, r },
+                        albedo: o.albedo,
+                        owner: Owner::Obstacle(oi),
+                        clip: Vec::new(),
+                    });
                 }
                 continue;
             }
@@ -485,7 +507,9 @@ impl SceneGeometry {
     pub fn from_prims(mut prims: Vec<Primitive>) -> SceneGeometry {
         // Triangles (meshes) are already cut at junctions: they clip nothing
         // and are clipped by nothing.
-        let pipes: Vec<usize> = (0..prims.len()).filter(|&i| matches!(prims[i].owner, Owner::Run(_) | Owner::Bend(_)) && !matches!(prims[i].shape, Shape::Triangle { .. })).collect();
+        let pipes: Vec<usize> = (0..prims.len())
+            .filter(|&i| matches!(prims[i].owner, Owner::Run(_) | Owner::Bend(_)) && !matches!(prims[i].shape, Shape::Triangle { .. }))
+            .collect();
         let bounds: Vec<(DVec3, DVec3)> = prims.iter().map(|p| p.bounds()).collect();
         let overlap = |i: usize, j: usize| {
             let (a, b) = (bounds[i], bounds[j]);
@@ -627,7 +651,11 @@ impl SceneGeometry {
                         continue;
                     }
                     let inv_r = 1.0 / *r;
-                    let normal_at = |point: &V4, s: F4| V4 { x: ((point.x - a.x) - u.x * s) * inv_r, y: ((point.y - a.y) - u.y * s) * inv_r, z: ((point.z - a.z) - u.z * s) * inv_r };
+                    let normal_at = |point: &V4, s: F4| V4 {
+                        x: ((point.x - a.x) - u.x * s) * inv_r,
+                        y: ((point.y - a.y) - u.y * s) * inv_r,
+                        z: ((point.z - a.z) - u.z * s) * inv_r,
+                    };
                     if p.clip.is_empty() {
                         // The nearer valid root of each lane.
                         let (t, s) = (F4::select(v0, t0, t1), F4::select(v0, s0, s1));
@@ -658,7 +686,8 @@ impl SceneGeometry {
                     let t = num / den;
                     let point = d.point_at(o, t);
                     let (px, py, pz) = (point.x - c.x, point.y - c.y, point.z - c.z);
-                    let v = den.abs().ge(F4::splat(1e-300)) & t.gt(tmin4) & t.lt(best.t) & (px * px + py * py + pz * pz).le(F4::splat(r * r));
+                    let v =
+                        den.abs().ge(F4::splat(1e-300)) & t.gt(tmin4) & t.lt(best.t) & (px * px + py * py + pz * pz).le(F4::splat(r * r));
                     if !v.any() {
                         continue;
                     }
@@ -715,7 +744,8 @@ impl SceneGeometry {
         if self.prims.len() <= BRUTE_FORCE_MAX_PRIMS {
             return self.trace_brute_force(o, d, tmin, tmax);
         }
-        let ray = Ray::new(Vec3A::from(o.as_vec3()), Vec3A::from(d.as_vec3()), (tmin as f32 - 1e-4).max(0.0), tmax.min(f32::MAX as f64) as f32);
+        let ray =
+            Ray::new(Vec3A::from(o.as_vec3()), Vec3A::from(d.as_vec3()), (tmin as f32 - 1e-4).max(0.0), tmax.min(f32::MAX as f64) as f32);
         let mut hit = obvhs::ray::RayHit::none();
         let mut best: Option<Hit> = None;
         self.bvh.ray_traverse(ray, &mut hit, |r, id| {
@@ -740,7 +770,8 @@ impl SceneGeometry {
         if self.prims.len() <= BRUTE_FORCE_MAX_PRIMS {
             return (0..self.prims.len()).any(|id| self.visible_hit(id, o, d, tmin, tmax).is_some());
         }
-        let ray = Ray::new(Vec3A::from(o.as_vec3()), Vec3A::from(d.as_vec3()), (tmin as f32 - 1e-4).max(0.0), tmax.min(f32::MAX as f64) as f32);
+        let ray =
+            Ray::new(Vec3A::from(o.as_vec3()), Vec3A::from(d.as_vec3()), (tmin as f32 - 1e-4).max(0.0), tmax.min(f32::MAX as f64) as f32);
         // obvhs stops at the first primitive whose test returns a t below
         // its tmax; ours only says hit (0) or not (infinity).
         !self.bvh.ray_traverse_miss(ray, |_, id| if self.visible_hit(id, o, d, tmin, tmax).is_some() { 0.0 } else { f32::INFINITY })

@@ -34,10 +34,10 @@
 //! just short of it), so [`SceneGeometry::trace4`] takes them together.
 
 use crate::geometry::SceneGeometry;
-use glam::DVec3;
-use rand::Rng;
 use crate::lanes::{F4, V4, lanes};
 use crate::sensor::trig;
+use glam::DVec3;
+use rand::Rng;
 use std::f64::consts::TAU;
 
 /// Offset of secondary ray origins along the ray (m): far below any range a
@@ -103,7 +103,16 @@ fn sphere_dir(u1: f64, u2: f64) -> DVec3 {
 /// sample index). Deeper bounces continue the BSDF path with next-event
 /// estimation at each further vertex.
 #[allow(clippy::too_many_arguments)]
-pub fn indirect_pixel(geom: &SceneGeometry, cam: DVec3, x1: DVec3, n1: DVec3, rho1: f64, d1: f64, p: &MultipathParams, rng: &mut impl Rng) -> (f64, f64, f64) {
+pub fn indirect_pixel(
+    geom: &SceneGeometry,
+    cam: DVec3,
+    x1: DVec3,
+    n1: DVec3,
+    rho1: f64,
+    d1: f64,
+    p: &MultipathParams,
+    rng: &mut impl Rng,
+) -> (f64, f64, f64) {
     if p.bounces == 0 || p.samples == 0 {
         return (0.0, 0.0, 0.0);
     }

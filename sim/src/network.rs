@@ -122,7 +122,10 @@ pub struct Junction {
 #[derive(Debug, Clone)]
 pub enum NodeKind {
     /// Degree 1: an open end or one closed by a flat wall.
-    End { closed: bool, albedo: f64 },
+    End {
+        closed: bool,
+        albedo: f64,
+    },
     /// Degree 2, straight on.
     Straight,
     Bend(Bend),
@@ -189,7 +192,10 @@ impl Network {
         let err = |span: std::ops::Range<usize>, m: String| scene.err(span, m);
         let d = &f.defaults;
         if !(d.diameter_m.get_ref().is_finite() && *d.diameter_m.get_ref() > 0.0) {
-            return Err(err(d.diameter_m.span(), format!("defaults.diameter_m = {}: must be a positive diameter in metres", d.diameter_m.get_ref())));
+            return Err(err(
+                d.diameter_m.span(),
+                format!("defaults.diameter_m = {}: must be a positive diameter in metres", d.diameter_m.get_ref()),
+            ));
         }
         check_albedo(scene, "defaults.albedo", *d.albedo.get_ref(), d.albedo.span())?;
 
@@ -231,7 +237,10 @@ impl Network {
             let delta = nodes[to].position - nodes[from].position;
             let length = delta.length();
             if length < 1e-6 {
-                return Err(err(p.to.span(), format!("pipe {id:?} has zero length: nodes {:?} and {:?} are at the same position", p.from.get_ref(), p.to.get_ref())));
+                return Err(err(
+                    p.to.span(),
+                    format!("pipe {id:?} has zero length: nodes {:?} and {:?} are at the same position", p.from.get_ref(), p.to.get_ref()),
+                ));
             }
             let diameter = p.diameter_m.as_ref().map(|s| *s.get_ref()).unwrap_or(*d.diameter_m.get_ref());
             if !(diameter.is_finite() && diameter > 0.0) {
@@ -283,10 +292,20 @@ impl Network {
                         NodeKind::Straight
                     } else {
                         if (runs[r0].radius - runs[r1].radius).abs() > 1e-9 {
-                            return Err(err(spec.id.span(), format!("bend at node {id:?} joins pipes of different diameters ({} and {} m)", 2.0 * runs[r0].radius, 2.0 * runs[r1].radius)));
+                            return Err(err(
+                                spec.id.span(),
+                                format!(
+                                    "bend at node {id:?} joins pipes of different diameters ({} and {} m)",
+                                    2.0 * runs[r0].radius,
+                                    2.0 * runs[r1].radius
+                                ),
+                            ));
                         }
                         if angle.to_degrees() > 135.0 {
-                            return Err(err(spec.id.span(), format!("bend at node {id:?} turns by {:.1} degrees; at most 135 is supported", angle.to_degrees())));
+                            return Err(err(
+                                spec.id.span(),
+                                format!("bend at node {id:?} turns by {:.1} degrees; at most 135 is supported", angle.to_degrees()),
+                            ));
                         }
                         let (major, rspan) = match &spec.bend_radius_m {
                             Some(b) => (*b.get_ref(), b.span()),
@@ -294,7 +313,10 @@ impl Network {
                         };
                         let minor = runs[r0].radius;
                         if !(major.is_finite() && major > minor * 1.0001) {
-                            return Err(err(if rspan.end == 0 { spec.id.span() } else { rspan }, format!("bend at node {id:?}: bend_radius_m = {major} must exceed the pipe radius {minor} m")));
+                            return Err(err(
+                                if rspan.end == 0 { spec.id.span() } else { rspan },
+                                format!("bend at node {id:?}: bend_radius_m = {major} must exceed the pipe radius {minor} m"),
+                            ));
                         }
                         let tangent = major * (angle / 2.0).tan();
                         let normal = d_in.cross(d_out).normalize();
@@ -321,17 +343,24 @@ impl Network {
                     }
                     let dirs: Vec<DVec3> = node_runs.iter().map(|&r| runs[r].dir_from(ni)).collect();
                     let pairs = [(0, 1, 2), (0, 2, 1), (1, 2, 0)];
-                    let &(a, b, c) = pairs
-                        .iter()
-                        .min_by(|x, y| dirs[x.0].dot(dirs[x.1]).total_cmp(&dirs[y.0].dot(dirs[y.1])))
-                        .unwrap_or(&pairs[0]);
+                    let &(a, b, c) =
+                        pairs.iter().min_by(|x, y| dirs[x.0].dot(dirs[x.1]).total_cmp(&dirs[y.0].dot(dirs[y.1]))).unwrap_or(&pairs[0]);
                     let straight = std::f64::consts::PI - angle_between(dirs[a], dirs[b]);
                     if straight.to_degrees() > STRAIGHT_TOLERANCE_DEG {
-                        return Err(err(spec.id.span(), format!("junction at node {id:?}: no two of its pipes run straight through (best pair is {:.1} degrees off straight; at most {STRAIGHT_TOLERANCE_DEG})", straight.to_degrees())));
+                        return Err(err(
+                            spec.id.span(),
+                            format!(
+                                "junction at node {id:?}: no two of its pipes run straight through (best pair is {:.1} degrees off straight; at most {STRAIGHT_TOLERANCE_DEG})",
+                                straight.to_degrees()
+                            ),
+                        ));
                     }
                     let (ma, mb, br) = (node_runs[a], node_runs[b], node_runs[c]);
                     if (runs[ma].radius - runs[mb].radius).abs() > 1e-9 || runs[br].radius > runs[ma].radius + 1e-9 {
-                        return Err(err(spec.id.span(), format!("junction at node {id:?}: the main pipe must keep one diameter and the branch must not be wider")));
+                        return Err(err(
+                            spec.id.span(),
+                            format!("junction at node {id:?}: the main pipe must keep one diameter and the branch must not be wider"),
+                        ));
                     }
                     let main_axis = dirs[a];
                     let mut branch_angle = angle_between(main_axis, dirs[c]);
@@ -339,9 +368,19 @@ impl Network {
                         branch_angle = std::f64::consts::PI - branch_angle;
                     }
                     if branch_angle.to_degrees() < MIN_BRANCH_ANGLE_DEG {
-                        return Err(err(spec.id.span(), format!("junction at node {id:?}: branch meets the main pipe at {:.1} degrees; at least {MIN_BRANCH_ANGLE_DEG} is supported", branch_angle.to_degrees())));
+                        return Err(err(
+                            spec.id.span(),
+                            format!(
+                                "junction at node {id:?}: branch meets the main pipe at {:.1} degrees; at least {MIN_BRANCH_ANGLE_DEG} is supported",
+                                branch_angle.to_degrees()
+                            ),
+                        ));
                     }
-                    let kind = if (90.0 - branch_angle.to_degrees()).abs() <= T_JUNCTION_TOLERANCE_DEG { LandmarkKind::TJunction } else { LandmarkKind::YJunction };
+                    let kind = if (90.0 - branch_angle.to_degrees()).abs() <= T_JUNCTION_TOLERANCE_DEG {
+                        LandmarkKind::TJunction
+                    } else {
+                        LandmarkKind::YJunction
+                    };
                     NodeKind::Junction(Junction { main: [ma, mb], branch: br, kind, branch_angle })
                 }
                 n => return Err(err(spec.id.span(), format!("node {id:?} joins {n} pipes; at most 3 (a junction) are supported"))),
@@ -361,7 +400,15 @@ impl Network {
         for (ri, r) in runs.iter().enumerate() {
             if r.trim_from + r.trim_to > r.length + 1e-9 {
                 let span = f.pipes[ri].get_ref().id.span();
-                return Err(err(span, format!("pipe {:?} is {:.3} m long but its bends need {:.3} m: shorten bend_radius_m or lengthen the pipe", r.id, r.length, r.trim_from + r.trim_to)));
+                return Err(err(
+                    span,
+                    format!(
+                        "pipe {:?} is {:.3} m long but its bends need {:.3} m: shorten bend_radius_m or lengthen the pipe",
+                        r.id,
+                        r.length,
+                        r.trim_from + r.trim_to
+                    ),
+                ));
             }
         }
 
@@ -377,7 +424,14 @@ impl Network {
         let err = |span: std::ops::Range<usize>, m: String| scene.err(span, m);
         let id = o.id.get_ref().clone();
         let ri = *self.run_index.get(o.pipe.get_ref()).ok_or_else(|| {
-            err(o.pipe.span(), format!("obstacle {id:?}: pipe = {:?} is not a pipe id (known: {})", o.pipe.get_ref(), self.runs.iter().map(|r| r.id.as_str()).collect::<Vec<_>>().join(", ")))
+            err(
+                o.pipe.span(),
+                format!(
+                    "obstacle {id:?}: pipe = {:?} is not a pipe id (known: {})",
+                    o.pipe.get_ref(),
+                    self.runs.iter().map(|r| r.id.as_str()).collect::<Vec<_>>().join(", ")
+                ),
+            )
         })?;
         let run = &self.runs[ri];
         let albedo = match &o.albedo {
@@ -389,9 +443,19 @@ impl Network {
         };
         let at = *o.at_m.get_ref();
         let size = o.size_m.get_ref().clone();
-        let want = match o.kind { ObstacleKind::Box => 3, ObstacleKind::Plate => 1 };
+        let want = match o.kind {
+            ObstacleKind::Box => 3,
+            ObstacleKind::Plate => 1,
+        };
         if size.len() != want || size.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
-            return Err(err(o.size_m.span(), format!("obstacle {id:?}: size_m = {size:?}: a {} needs {}", if want == 3 { "box" } else { "plate" }, if want == 3 { "[along, across, height], all positive (m)" } else { "[thickness], positive (m)" })));
+            return Err(err(
+                o.size_m.span(),
+                format!(
+                    "obstacle {id:?}: size_m = {size:?}: a {} needs {}",
+                    if want == 3 { "box" } else { "plate" },
+                    if want == 3 { "[along, across, height], all positive (m)" } else { "[thickness], positive (m)" }
+                ),
+            ));
         }
         let (a, _) = run.cylinder_ends(&self.nodes);
         let usable = run.length - run.trim_from - run.trim_to;
@@ -403,7 +467,9 @@ impl Network {
                 ([run.dir, across, -down], [size[0] / 2.0, r, r], 0.0, 0.0, [size[0], 2.0 * r, 2.0 * r])
             }
             ObstacleKind::Box => {
-                let down = run.down.ok_or_else(|| err(o.pipe.span(), format!("obstacle {id:?}: pipe {:?} is vertical, so it has no bottom to rest on", run.id)))?;
+                let down = run.down.ok_or_else(|| {
+                    err(o.pipe.span(), format!("obstacle {id:?}: pipe {:?} is vertical, so it has no bottom to rest on", run.id))
+                })?;
                 let up = -down;
                 let across0 = run.dir.cross(up).normalize();
                 let (sy, cy) = o.yaw_deg.to_radians().sin_cos();
@@ -413,15 +479,29 @@ impl Network {
                 let off = o.offset_m.as_ref().map(|v| *v.get_ref()).unwrap_or(0.0);
                 // Lateral extent of the footprint's corners.
                 let lat = |sa: f64, sw: f64| off + (along * (sa * l / 2.0) + across * (sw * w / 2.0)).dot(across0);
-                let max_lat = [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)].iter().map(|&(sa, sw)| lat(sa, sw).abs()).fold(0.0, f64::max);
+                let max_lat =
+                    [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)].iter().map(|&(sa, sw)| lat(sa, sw).abs()).fold(0.0, f64::max);
                 if max_lat >= r {
-                    return Err(err(o.size_m.span(), format!("obstacle {id:?} does not fit in pipe {:?}: its footprint reaches {max_lat:.3} m from the axis, the pipe radius is {r:.3} m", run.id)));
+                    return Err(err(
+                        o.size_m.span(),
+                        format!(
+                            "obstacle {id:?} does not fit in pipe {:?}: its footprint reaches {max_lat:.3} m from the axis, the pipe radius is {r:.3} m",
+                            run.id
+                        ),
+                    ));
                 }
                 let bottom = -(r * r - max_lat * max_lat).sqrt() + o.elevation_m.as_ref().map(|e| *e.get_ref()).unwrap_or(0.0);
                 let top = bottom + h;
                 if top * top + max_lat * max_lat > r * r + 1e-12 {
                     let span = o.elevation_m.as_ref().map(|e| e.span()).unwrap_or(o.size_m.span());
-                    return Err(err(span, format!("obstacle {id:?} does not fit in pipe {:?}: its top corners lie {:.3} m from the axis, the pipe radius is {r:.3} m", run.id, (top * top + max_lat * max_lat).sqrt())));
+                    return Err(err(
+                        span,
+                        format!(
+                            "obstacle {id:?} does not fit in pipe {:?}: its top corners lie {:.3} m from the axis, the pipe radius is {r:.3} m",
+                            run.id,
+                            (top * top + max_lat * max_lat).sqrt()
+                        ),
+                    ));
                 }
                 ([along, across, up], [l / 2.0, w / 2.0, h / 2.0], off, bottom + h / 2.0, [l, w, h])
             }
@@ -429,7 +509,14 @@ impl Network {
         // Along-axis extent of the (possibly yawed) box.
         let ext = (0..3).map(|k| (axes[k].dot(run.dir) * half[k]).abs()).sum::<f64>();
         if !(at.is_finite() && at >= 0.0 && at + 2.0 * ext <= usable + 1e-9) {
-            return Err(err(o.at_m.span(), format!("obstacle {id:?}: at_m = {at} puts it outside pipe {:?}, whose straight part is {usable:.3} m long (the obstacle takes {:.3} m)", run.id, 2.0 * ext)));
+            return Err(err(
+                o.at_m.span(),
+                format!(
+                    "obstacle {id:?}: at_m = {at} puts it outside pipe {:?}, whose straight part is {usable:.3} m long (the obstacle takes {:.3} m)",
+                    run.id,
+                    2.0 * ext
+                ),
+            ));
         }
         let across0 = match o.kind {
             ObstacleKind::Box => run.dir.cross(-run.down.unwrap_or(DVec3::Z)).normalize(),

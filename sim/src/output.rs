@@ -59,7 +59,11 @@ pub fn render_dataset(opts: &RenderOptions, progress: &(dyn Fn(usize, usize) + S
     let count = match opts.frames {
         Some(0) => return Err(SimError::Render("--frames 0: nothing to render; give at least 1".into())),
         Some(n) if renderer.len() > 1 && n > renderer.len() => {
-            return Err(SimError::Render(format!("--frames {n}: the trajectory of {} has only {} frames", opts.scene.display(), renderer.len())));
+            return Err(SimError::Render(format!(
+                "--frames {n}: the trajectory of {} has only {} frames",
+                opts.scene.display(),
+                renderer.len()
+            )));
         }
         Some(n) => n,
         None => renderer.len(),
@@ -70,7 +74,10 @@ pub fn render_dataset(opts: &RenderOptions, progress: &(dyn Fn(usize, usize) + S
         let is_dataset = out.join("dataset.json").exists();
         let empty = out.read_dir().map(|mut d| d.next().is_none()).unwrap_or(false);
         if !(is_dataset || empty) {
-            return Err(SimError::Render(format!("{} exists and is not a tofpipe dataset; choose another --out or remove it", out.display())));
+            return Err(SimError::Render(format!(
+                "{} exists and is not a tofpipe dataset; choose another --out or remove it",
+                out.display()
+            )));
         }
     }
     let parent = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
@@ -108,7 +115,15 @@ fn dir_size(p: &Path) -> u64 {
     total
 }
 
-fn write_into(renderer: &Renderer, scene: &Scene, opts: &RenderOptions, seed: u64, count: usize, dir: &Path, progress: &(dyn Fn(usize, usize) + Sync)) -> Result<DatasetMeta> {
+fn write_into(
+    renderer: &Renderer,
+    scene: &Scene,
+    opts: &RenderOptions,
+    seed: u64,
+    count: usize,
+    dir: &Path,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<DatasetMeta> {
     let frames_dir = dir.join("frames");
     let preview_dir = dir.join("preview");
     std::fs::create_dir_all(&frames_dir).map_err(|e| io_err(&frames_dir, e))?;
@@ -130,7 +145,16 @@ fn write_into(renderer: &Renderer, scene: &Scene, opts: &RenderOptions, seed: u6
             let n = done.fetch_add(1, Ordering::Relaxed) + 1;
             progress(n, count);
             let channels = r.frame.channel_names().map(String::from).collect();
-            Ok((FrameMeta { index: i, time_s: r.pose.time_s, file, pose: Pose::from_glam(r.pose.position, r.pose.rotation), truth: r.truth }, channels))
+            Ok((
+                FrameMeta {
+                    index: i,
+                    time_s: r.pose.time_s,
+                    file,
+                    pose: Pose::from_glam(r.pose.position, r.pose.rotation),
+                    truth: r.truth,
+                },
+                channels,
+            ))
         })
         .collect();
     let mut frames = Vec::with_capacity(count);
@@ -154,7 +178,10 @@ fn write_into(renderer: &Renderer, scene: &Scene, opts: &RenderOptions, seed: u6
             ..CameraInfo::from_model(&p.name, &cam, p.modulation_hz)
         },
         channels,
-        labels: Label::ALL.iter().map(|l| (serde_json::to_value(l).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default(), *l as u8)).collect(),
+        labels: Label::ALL
+            .iter()
+            .map(|l| (serde_json::to_value(l).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default(), *l as u8))
+            .collect(),
         frames,
     };
     write_json_atomic(&dir.join("dataset.json"), &meta)?;

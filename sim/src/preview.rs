@@ -34,7 +34,8 @@ pub fn turbo(x: f64) -> [u8; 3] {
 fn save(path: &Path, w: usize, h: usize, pix: Vec<u8>) -> Result<()> {
     let img = image::RgbImage::from_raw(w as u32, h as u32, pix).ok_or_else(|| SimError::Render("preview buffer size".into()))?;
     write_atomic_with(path, |tmp| {
-        img.save_with_format(tmp, image::ImageFormat::Png).map_err(|e| tofpipe_core::CoreError::Invalid { path: path.to_path_buf(), message: e.to_string() })
+        img.save_with_format(tmp, image::ImageFormat::Png)
+            .map_err(|e| tofpipe_core::CoreError::Invalid { path: path.to_path_buf(), message: e.to_string() })
     })?;
     Ok(())
 }
@@ -57,7 +58,13 @@ fn with_bar(w: usize, h: usize, img: impl Fn(usize) -> [u8; 3], bar: impl Fn(f64
 /// Writes the range preview of `range` (m; 0 = no return).
 pub fn write_range(path: &Path, w: usize, h: usize, range: &[f32]) -> Result<()> {
     let ticks: Vec<f64> = (0..=RANGE_MAX_M as usize).map(|m| m as f64 / RANGE_MAX_M).collect();
-    let pix = with_bar(w, h, |i| if range[i] > 0.0 && range[i].is_finite() { turbo(range[i] as f64 / RANGE_MAX_M) } else { [0, 0, 0] }, turbo, &ticks);
+    let pix = with_bar(
+        w,
+        h,
+        |i| if range[i] > 0.0 && range[i].is_finite() { turbo(range[i] as f64 / RANGE_MAX_M) } else { [0, 0, 0] },
+        turbo,
+        &ticks,
+    );
     save(path, w, h + BAR_H, pix)
 }
 
@@ -69,12 +76,6 @@ pub fn write_amplitude(path: &Path, w: usize, h: usize, amp: &[f32]) -> Result<(
         [v, v, v]
     };
     let ticks: Vec<f64> = (0..=span as usize).map(|k| k as f64 / span).collect();
-    let pix = with_bar(
-        w,
-        h,
-        |i| if amp[i] > 0.0 { grey(((amp[i] as f64).log10() - AMP_LOG_MIN) / span) } else { [0, 0, 0] },
-        grey,
-        &ticks,
-    );
+    let pix = with_bar(w, h, |i| if amp[i] > 0.0 { grey(((amp[i] as f64).log10() - AMP_LOG_MIN) / span) } else { [0, 0, 0] }, grey, &ticks);
     save(path, w, h + BAR_H, pix)
 }

@@ -71,12 +71,7 @@ pub struct CameraProfile {
 impl CameraProfile {
     /// The geometric camera model.
     pub fn camera(&self) -> CameraModel {
-        let mut cam = CameraModel::centred(
-            self.optics.width,
-            self.optics.height,
-            self.optics.focal_length_m,
-            self.optics.pixel_pitch_m,
-        );
+        let mut cam = CameraModel::centred(self.optics.width, self.optics.height, self.optics.focal_length_m, self.optics.pixel_pitch_m);
         if let Some(cx) = self.optics.cx {
             cam.cx = cx;
         }
@@ -105,10 +100,7 @@ impl CameraProfile {
                         known: BUILTIN.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
                     });
                 }
-                let t = std::fs::read_to_string(p).map_err(|e| SimError::Io {
-                    path: p.to_path_buf(),
-                    source: e,
-                })?;
+                let t = std::fs::read_to_string(p).map_err(|e| SimError::Io { path: p.to_path_buf(), source: e })?;
                 (t, p.to_path_buf())
             }
         };
@@ -140,23 +132,13 @@ impl CameraProfile {
     }
 
     fn validate(&self, path: &Path) -> Result<()> {
-        let bad = |m: String| SimError::Input {
-            path: path.to_path_buf(),
-            line: None,
-            message: m,
-        };
+        let bad = |m: String| SimError::Input { path: path.to_path_buf(), line: None, message: m };
         self.camera().validate().map_err(|e| bad(e.to_string()))?;
         if !(self.modulation_hz.is_finite() && self.modulation_hz > 0.0) {
-            return Err(bad(format!(
-                "modulation_hz = {} must be a positive frequency in Hz",
-                self.modulation_hz
-            )));
+            return Err(bad(format!("modulation_hz = {} must be a positive frequency in Hz", self.modulation_hz)));
         }
         if !(self.emitter.intensity.is_finite() && self.emitter.intensity > 0.0) {
-            return Err(bad(format!(
-                "emitter.intensity = {} must be positive",
-                self.emitter.intensity
-            )));
+            return Err(bad(format!("emitter.intensity = {} must be positive", self.emitter.intensity)));
         }
         self.sensor.validate().map_err(bad)?;
         Ok(())
@@ -172,13 +154,8 @@ impl CameraProfile {
 /// already exist (a typo is an error, not a silently ignored setting), except
 /// inside tables that are optional by design.
 pub fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<()> {
-    let err = |m: String| SimError::Override {
-        assignment: assignment.to_string(),
-        message: m,
-    };
-    let (key, raw) = assignment
-        .split_once('=')
-        .ok_or_else(|| err("expected key=value".into()))?;
+    let err = |m: String| SimError::Override { assignment: assignment.to_string(), message: m };
+    let (key, raw) = assignment.split_once('=').ok_or_else(|| err("expected key=value".into()))?;
     let key = key.trim();
     let raw = raw.trim();
     let value: toml::Value = toml::from_str::<toml::Table>(&format!("v = {raw}"))
@@ -190,14 +167,8 @@ pub fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<()> {
     for (i, part) in parts.iter().enumerate() {
         if i + 1 == parts.len() {
             match cur.get(*part) {
-                Some(old) if std::mem::discriminant(old) != std::mem::discriminant(&value)
-                    && !(old.is_float() && value.is_integer()) =>
-                {
-                    return Err(err(format!(
-                        "`{key}` holds a {}, not a {}",
-                        old.type_str(),
-                        value.type_str()
-                    )));
+                Some(old) if std::mem::discriminant(old) != std::mem::discriminant(&value) && !(old.is_float() && value.is_integer()) => {
+                    return Err(err(format!("`{key}` holds a {}, not a {}", old.type_str(), value.type_str())));
                 }
                 _ => {}
             }
@@ -208,12 +179,8 @@ pub fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<()> {
             cur.insert(part.to_string(), v);
             return Ok(());
         }
-        let next = cur
-            .entry(part.to_string())
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        cur = next
-            .as_table_mut()
-            .ok_or_else(|| err(format!("`{}` is not a table", parts[..=i].join("."))))?;
+        let next = cur.entry(part.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        cur = next.as_table_mut().ok_or_else(|| err(format!("`{}` is not a table", parts[..=i].join("."))))?;
     }
     Ok(())
 }

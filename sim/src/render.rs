@@ -12,19 +12,19 @@
 
 use crate::error::{Result, SimError};
 use crate::geometry::{Hit, Hits4, RayPyramid, SceneGeometry};
-use crate::sensor::capture::ADAPTIVE_BEND;
+use crate::lanes::{F4, M4, V4, lanes};
 use crate::multipath::{MultipathParams, indirect_pixel, pixel_rng};
 use crate::network::Network;
 use crate::profile::CameraProfile;
 use crate::scene::Scene;
+use crate::sensor::capture::ADAPTIVE_BEND;
+use crate::sensor::trig;
 use crate::sensor::{self, LightImage, Sensor};
 use crate::trajectory::{self, CameraPose};
 use crate::truth::frame_truth;
-use crate::lanes::{F4, M4, V4, lanes};
-use crate::sensor::trig;
 use glam::DVec3;
-use std::mem::MaybeUninit;
 use rayon::prelude::*;
+use std::mem::MaybeUninit;
 use tofpipe_core::camera::CameraModel;
 use tofpipe_core::dataset::FrameTruth;
 use tofpipe_core::frame::{Frame, Label, channels};
@@ -119,7 +119,8 @@ impl HitRow<'_> {
             return;
         }
         for k in 0..n {
-            (self.t[i + k], self.prim[i + k], self.point[i + k], self.normal[i + k]) = (h.t.0[k], h.prim[k], h.point.lane(k), h.normal.lane(k));
+            (self.t[i + k], self.prim[i + k], self.point[i + k], self.normal[i + k]) =
+                (h.t.0[k], h.prim[k], h.point.lane(k), h.normal.lane(k));
         }
     }
 }
@@ -277,7 +278,8 @@ struct LightRow<'a> {
 #[inline(always)]
 fn smooth(centres: &HitList, w: usize, h: usize, row: usize, col: usize) -> bool {
     let p = row * w + col;
-    let nb = [row * w + col.saturating_sub(1), row * w + (col + 1).min(w - 1), row.saturating_sub(1) * w + col, (row + 1).min(h - 1) * w + col];
+    let nb =
+        [row * w + col.saturating_sub(1), row * w + (col + 1).min(w - 1), row.saturating_sub(1) * w + col, (row + 1).min(h - 1) * w + col];
     let prim = centres.prim[p];
     if nb.iter().any(|&q| centres.prim[q] != prim) {
         return false;
@@ -501,7 +503,22 @@ impl Renderer {
         let mp = &profile.sensor.multipath;
         let multipath = (mp.bounces() > 0).then_some((mp.bounces(), mp.samples));
         let sensor = Sensor::new(&profile.sensor, profile.modulation_hz, &camera);
-        Ok(Renderer { net, geom, profile, camera, poses, trajectory, rays, centre_rays, n_sub: n, pyramids, tiles_x, multipath, sensor, lanes: true })
+        Ok(Renderer {
+            net,
+            geom,
+            profile,
+            camera,
+            poses,
+            trajectory,
+            rays,
+            centre_rays,
+            n_sub: n,
+            pyramids,
+            tiles_x,
+            multipath,
+            sensor,
+            lanes: true,
+        })
     }
 
     /// Number of frames of the trajectory.
@@ -520,7 +537,10 @@ impl Renderer {
             p.time_s = index as f64 / self.trajectory.fps;
             return Ok(p);
         }
-        self.poses.get(index).copied().ok_or_else(|| SimError::Render(format!("frame {index} is beyond the trajectory's {} frames", self.poses.len())))
+        self.poses
+            .get(index)
+            .copied()
+            .ok_or_else(|| SimError::Render(format!("frame {index} is beyond the trajectory's {} frames", self.poses.len())))
     }
 
     /// Light and truth images of one pose; `seed` and `frame` key the random
@@ -548,7 +568,12 @@ impl Renderer {
         let labels: Vec<f32> = (0..self.geom.prims.len()).map(|i| self.geom.label(i, &same_pipe).code()).collect();
         let o = pose.position;
         let ambiguity = self.profile.ambiguity_range_m();
-        let mp = multipath.map(|(bounces, samples)| MultipathParams { bounces, samples: samples.div_ceil(n2 as u32).max(1), i0, modulation_hz: f });
+        let mp = multipath.map(|(bounces, samples)| MultipathParams {
+            bounces,
+            samples: samples.div_ceil(n2 as u32).max(1),
+            i0,
+            modulation_hz: f,
+        });
         // Primary rays: with few primitives, each tile's rays test only the
         // primitives its pyramid can reach, nearest first; else the BVH.
         let culled: Option<Vec<Vec<(f64, u32)>>> = self.geom.culls().then(|| {
@@ -590,7 +615,19 @@ impl Renderer {
         // Direct light only: whole rows in SIMD lanes. With sub-pixel rays,
         // every pixel lit from its centre ray first, then the edge pixels
         // from all their rays.
-        let frame = |tiles, rays| DirectFrame { geom: &self.geom, tiles, tiles_x: self.tiles_x, rays, rotm, invm, o, labels: &labels, i0, modulation_hz: f, ambiguity };
+        let frame = |tiles, rays| DirectFrame {
+            geom: &self.geom,
+            tiles,
+            tiles_x: self.tiles_x,
+            rays,
+            rotm,
+            invm,
+            o,
+            labels: &labels,
+            i0,
+            modulation_hz: f,
+            ambiguity,
+        };
         let (direct, edges) = match &culled {
             Some(tiles) if lane_path && n2 == 1 => (Some(frame(tiles, &self.rays)), None),
             Some(tiles) if lane_path => (Some(frame(tiles, &self.centre_rays)), Some(frame(tiles, &self.rays))),
@@ -598,7 +635,8 @@ impl Renderer {
         };
         // The centre hits the first pass records for the second.
         let mut lit_centres = if edges.is_some() { HitList::lean(w * h) } else { HitList::default() };
-        let mut hit_rows: Vec<Option<HitRow>> = if edges.is_some() { lit_centres.rows(w).into_iter().map(Some).collect() } else { (0..h).map(|_| None).collect() };
+        let mut hit_rows: Vec<Option<HitRow>> =
+            if edges.is_some() { lit_centres.rows(w).into_iter().map(Some).collect() } else { (0..h).map(|_| None).collect() };
         // Every element of these is written exactly once below (each row
         // loop writes every column of every channel), so they start
         // unwritten rather than zeroed: zeroing them cost 20 % of an ideal
@@ -670,11 +708,20 @@ impl Renderer {
                         centres.get(p)
                     };
                     let inv_n = 1.0 / n2 as f64;
-                    let light = |k: usize| if lit_by_centre && n2 > 1 { direct[k] + indirect[k] * inv_n } else { (direct[k] + indirect[k]) * inv_n };
+                    let light = |k: usize| {
+                        if lit_by_centre && n2 > 1 { direct[k] + indirect[k] * inv_n } else { (direct[k] + indirect[k]) * inv_n }
+                    };
                     out.re[col].write(light(0));
                     out.im[col].write(light(1));
                     out.dc[col].write(light(2));
-                    out.range_direct[col].write(direct_range(centre_hit, if lit_by_centre { 1 } else { n2 }, direct[0], direct[1], ambiguity, f));
+                    out.range_direct[col].write(direct_range(
+                        centre_hit,
+                        if lit_by_centre { 1 } else { n2 },
+                        direct[0],
+                        direct[1],
+                        ambiguity,
+                        f,
+                    ));
                     // With sub-pixel rays the truth is that of the pixel centre.
                     write_truth(&mut out, col, centre_hit, self.centre_rays[p], &labels, &invm);
                 }
@@ -682,7 +729,13 @@ impl Renderer {
         // SAFETY: the row loops above wrote every element (all columns of
         // all rows, every channel, in both branches).
         let [range, depth, label, range_direct, nx, ny, nz] = t_b.map(|v| unsafe { assume_written(v) });
-        let mut light = LightImage { width: w, height: h, re: unsafe { assume_written(re_b) }, im: unsafe { assume_written(im_b) }, dc: unsafe { assume_written(dc_b) } };
+        let mut light = LightImage {
+            width: w,
+            height: h,
+            re: unsafe { assume_written(re_b) },
+            im: unsafe { assume_written(im_b) },
+            dc: unsafe { assume_written(dc_b) },
+        };
         let mut range_direct = range_direct;
         if let Some(fr) = edges {
             drop(hit_rows);
@@ -705,7 +758,17 @@ impl Renderer {
     /// `indirect`).
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    fn shade(&self, o: DVec3, hit: &Hit, d: DVec3, mp: Option<&MultipathParams>, key: (u64, u64, u64), direct: &mut [f64; 3], indirect: &mut [f64; 3], with_direct: bool) {
+    fn shade(
+        &self,
+        o: DVec3,
+        hit: &Hit,
+        d: DVec3,
+        mp: Option<&MultipathParams>,
+        key: (u64, u64, u64),
+        direct: &mut [f64; 3],
+        indirect: &mut [f64; 3],
+        with_direct: bool,
+    ) {
         let rho = self.geom.prims[hit.prim].albedo;
         if with_direct {
             let cos = hit.normal.dot(-d).max(0.0);
@@ -745,7 +808,11 @@ impl Renderer {
             let dt = self.profile.sensor.motion.tap_spacing_s;
             let indirect = self.multipath.map(|_| {
                 let (d0, _) = self.render_light_direct(&pose);
-                (light.re.iter().zip(&d0.re).map(|(a, b)| a - b).collect::<Vec<_>>(), light.im.iter().zip(&d0.im).map(|(a, b)| a - b).collect::<Vec<_>>(), light.dc.iter().zip(&d0.dc).map(|(a, b)| a - b).collect::<Vec<_>>())
+                (
+                    light.re.iter().zip(&d0.re).map(|(a, b)| a - b).collect::<Vec<_>>(),
+                    light.im.iter().zip(&d0.im).map(|(a, b)| a - b).collect::<Vec<_>>(),
+                    light.dc.iter().zip(&d0.dc).map(|(a, b)| a - b).collect::<Vec<_>>(),
+                )
             });
             let lights: Vec<LightImage> = (0..4)
                 .map(|k| {
@@ -790,4 +857,3 @@ impl Renderer {
         Ok(Rendered { frame, truth, pose })
     }
 }
-

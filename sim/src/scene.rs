@@ -213,10 +213,7 @@ impl Scene {
     /// Reads and parses a scene file (syntax and schema; the network is
     /// checked by [`crate::network::Network::build`]).
     pub fn load(path: &Path) -> Result<Scene> {
-        let text = std::fs::read_to_string(path).map_err(|e| SimError::Io {
-            path: path.to_path_buf(),
-            source: e,
-        })?;
+        let text = std::fs::read_to_string(path).map_err(|e| SimError::Io { path: path.to_path_buf(), source: e })?;
         Scene::parse(&text, path)
     }
 
@@ -226,24 +223,14 @@ impl Scene {
             line: e.span().map(|s| line_of(text, s.start)),
             message: e.message().trim().to_string(),
         })?;
-        let scene = Scene {
-            path: path.to_path_buf(),
-            text: text.to_string(),
-            file,
-        };
+        let scene = Scene { path: path.to_path_buf(), text: text.to_string(), file };
         if scene.file.format.get_ref() != FORMAT {
-            return Err(scene.err(
-                scene.file.format.span(),
-                format!("format = {:?}: expected \"{FORMAT}\"", scene.file.format.get_ref()),
-            ));
+            return Err(scene.err(scene.file.format.span(), format!("format = {:?}: expected \"{FORMAT}\"", scene.file.format.get_ref())));
         }
         if *scene.file.version.get_ref() > VERSION || *scene.file.version.get_ref() == 0 {
             return Err(scene.err(
                 scene.file.version.span(),
-                format!(
-                    "version = {}: this build reads scene version {VERSION}",
-                    scene.file.version.get_ref()
-                ),
+                format!("version = {}: this build reads scene version {VERSION}", scene.file.version.get_ref()),
             ));
         }
         Ok(scene)
@@ -251,18 +238,11 @@ impl Scene {
 
     /// An input error at byte span `span` of the file.
     pub fn err(&self, span: std::ops::Range<usize>, message: String) -> SimError {
-        SimError::Input {
-            path: self.path.clone(),
-            line: if span.end == 0 { None } else { Some(line_of(&self.text, span.start)) },
-            message,
-        }
+        SimError::Input { path: self.path.clone(), line: if span.end == 0 { None } else { Some(line_of(&self.text, span.start)) }, message }
     }
 
     /// File name for `dataset.json`.
     pub fn file_name(&self) -> String {
-        self.path
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default()
+        self.path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
     }
 }

@@ -235,19 +235,31 @@ pub fn trajectory(scene: &Scene, net: &Network) -> Result<Trajectory> {
                 }
                 None => level_frame(fwd.normalize()),
             };
-            let place = locate(net, pos, fwd).ok_or_else(|| scene.err(poses.span(), format!("trajectory.poses[{i}]: position {:?} is not inside any pipe", p.position)))?;
-            out.push(CameraPose { time_s: p.time_s.unwrap_or(i as f64 / fps), position: pos, rotation: (base * mount_rot).normalize(), place });
+            let place = locate(net, pos, fwd).ok_or_else(|| {
+                scene.err(poses.span(), format!("trajectory.poses[{i}]: position {:?} is not inside any pipe", p.position))
+            })?;
+            out.push(CameraPose {
+                time_s: p.time_s.unwrap_or(i as f64 / fps),
+                position: pos,
+                rotation: (base * mount_rot).normalize(),
+                place,
+            });
         }
         return Ok(Trajectory { frames: out, fps, route: None });
     }
-    let route = t.route.as_ref().ok_or_else(|| scene.err(tspan.clone(), "trajectory needs a `route` (list of node ids) or `poses`".into()))?;
+    let route =
+        t.route.as_ref().ok_or_else(|| scene.err(tspan.clone(), "trajectory needs a `route` (list of node ids) or `poses`".into()))?;
     let ids = route.get_ref();
     if ids.len() < 2 {
         return Err(scene.err(route.span(), "trajectory.route needs at least two node ids".into()));
     }
     let mut nodes = Vec::new();
     for id in ids {
-        nodes.push(*net.node_index.get(id.get_ref()).ok_or_else(|| scene.err(id.span(), format!("trajectory.route: {:?} is not a node id", id.get_ref())))?);
+        nodes.push(
+            *net.node_index
+                .get(id.get_ref())
+                .ok_or_else(|| scene.err(id.span(), format!("trajectory.route: {:?} is not a node id", id.get_ref())))?,
+        );
     }
     let path = RoutePath::build(net, &nodes, |i, m| scene.err(ids[i].span(), format!("trajectory.route: {m}")))?;
     let speed = match &t.speed_mps {
@@ -265,7 +277,8 @@ pub fn trajectory(scene: &Scene, net: &Network) -> Result<Trajectory> {
     }
     if !(start..=path.total + 1e-9).contains(&end) {
         let span = t.end_m.as_ref().map(|s| s.span()).unwrap_or(tspan);
-        return Err(scene.err(span, format!("trajectory.end_m = {end}: must lie between start_m = {start} and the route's end, {:.3} m", path.total)));
+        return Err(scene
+            .err(span, format!("trajectory.end_m = {end}: must lie between start_m = {start} and the route's end, {:.3} m", path.total)));
     }
     let step = speed / fps;
     let count = ((end - start) / step + 1e-9).floor() as usize + 1;

@@ -68,10 +68,7 @@ fn opening_near_h(u: DVec3, rc: f64, dk: DVec3, rk: f64) -> Option<f64> {
             return None;
         }
         let sq = disc.sqrt();
-        [(-qb - sq) / (2.0 * qa), (-qb + sq) / (2.0 * qa)]
-            .into_iter()
-            .filter(|&x| (u * x + w).dot(dk) >= -1e-12)
-            .min_by(f64::total_cmp)
+        [(-qb - sq) / (2.0 * qa), (-qb + sq) / (2.0 * qa)].into_iter().filter(|&x| (u * x + w).dot(dk) >= -1e-12).min_by(f64::total_cmp)
     };
     let mut best: Option<(f64, f64)> = None;
     for i in 0..EDGE_SAMPLES {
@@ -91,7 +88,11 @@ fn opening_near_h(u: DVec3, rc: f64, dk: DVec3, rk: f64) -> Option<f64> {
         let m1 = hi - g * (hi - lo);
         let m2 = lo + g * (hi - lo);
         let (f1, f2) = (solve(m1).unwrap_or(f64::INFINITY), solve(m2).unwrap_or(f64::INFINITY));
-        if f1 < f2 { hi = m2 } else { lo = m1 }
+        if f1 < f2 {
+            hi = m2
+        } else {
+            lo = m1
+        }
         bx = bx.min(f1).min(f2);
     }
     Some(bx)
@@ -112,7 +113,12 @@ pub fn frame_truth(net: &Network, pose: &CameraPose) -> FrameTruth {
         NodeKind::Bend(b) => {
             // Arc start on the side of this run.
             let start = q - axis.u * b.tangent;
-            landmarks.push(LandmarkTruth { id: format!("{}:bend", node.id), kind: LandmarkKind::Bend, theta_rad: theta(b.turn), distance_m: axis.h(start) });
+            landmarks.push(LandmarkTruth {
+                id: format!("{}:bend", node.id),
+                kind: LandmarkKind::Bend,
+                theta_rad: theta(b.turn),
+                distance_m: axis.h(start),
+            });
         }
         NodeKind::Junction(j) => {
             for &k in &node.runs {
@@ -124,7 +130,12 @@ pub fn frame_truth(net: &Network, pose: &CameraPose) -> FrameTruth {
                     continue; // straight continuation, not an opening
                 }
                 if let Some(x) = opening_near_h(axis.u, run.radius, dk, net.runs[k].radius) {
-                    landmarks.push(LandmarkTruth { id: format!("{}:{}", node.id, net.runs[k].id), kind: j.kind, theta_rad: theta(dk), distance_m: axis.h(q) + x });
+                    landmarks.push(LandmarkTruth {
+                        id: format!("{}:{}", node.id, net.runs[k].id),
+                        kind: j.kind,
+                        theta_rad: theta(dk),
+                        distance_m: axis.h(q) + x,
+                    });
                 }
             }
         }

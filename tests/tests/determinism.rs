@@ -5,7 +5,15 @@ use common::*;
 use tofpipe_sim::output::{RenderOptions, render_dataset};
 
 fn render_to(dir: &std::path::Path) {
-    let opts = RenderOptions { scene: scene_path("y_junction"), out: dir.to_path_buf(), camera: "ideal".into(), sets: vec!["sensor.subpixel.enabled=true".into(), "sensor.subpixel.n=2".into()], frames: Some(5), seed: Some(7), previews: true };
+    let opts = RenderOptions {
+        scene: scene_path("y_junction"),
+        out: dir.to_path_buf(),
+        camera: "ideal".into(),
+        sets: vec!["sensor.subpixel.enabled=true".into(), "sensor.subpixel.n=2".into()],
+        frames: Some(5),
+        seed: Some(7),
+        previews: true,
+    };
     let s = render_dataset(&opts, &|_, _| {}).unwrap();
     assert_eq!(s.frames, 5);
 }

@@ -15,7 +15,12 @@ fn straight_pipe_matches_ray_cylinder_and_ray_plane() {
     let r = renderer("straight", "ideal", &[]);
     let f = r.render(0, 1).unwrap().frame;
     let cam = &r.camera;
-    let (gt, range, amp, label) = (f.channel(ch::GT_RANGE).unwrap(), f.channel(ch::RANGE).unwrap(), f.channel(ch::AMPLITUDE).unwrap(), f.channel(ch::GT_LABEL).unwrap());
+    let (gt, range, amp, label) = (
+        f.channel(ch::GT_RANGE).unwrap(),
+        f.channel(ch::RANGE).unwrap(),
+        f.channel(ch::AMPLITUDE).unwrap(),
+        f.channel(ch::GT_LABEL).unwrap(),
+    );
     let (mut walls, mut ends) = (0, 0);
     for row in 0..cam.height {
         for col in 0..cam.width {
@@ -24,7 +29,11 @@ fn straight_pipe_matches_ray_cylinder_and_ray_plane() {
             let rho = d.x.hypot(d.y);
             let t_wall = 0.2 / rho;
             let (t, cos, want) = if t_wall * d.z < 3.0 { (t_wall, rho, Label::PipeWall) } else { (3.0 / d.z, d.z, Label::EndWall) };
-            if want == Label::PipeWall { walls += 1 } else { ends += 1 }
+            if want == Label::PipeWall {
+                walls += 1
+            } else {
+                ends += 1
+            }
             assert_eq!(label[i], want.code(), "pixel ({col},{row})");
             // 0.1 mm: the bound; f32 storage of ~3 m is exact to 0.2 um.
             assert!((gt[i] as f64 - t).abs() < 1e-4, "gt.range ({col},{row}): {} vs {t}", gt[i]);
@@ -218,7 +227,9 @@ fn pose_between_frames_moves_at_the_route_speed() {
 /// parameters say exactly that.
 #[test]
 fn camera_mount_offset_and_yaw_show_in_the_pipe_axis_truth() {
-    let text = std::fs::read_to_string(scene_path("straight")).unwrap().replace("end_m = 0.0          # one pose", "end_m = 0.5\n[trajectory.mount]\noffset_m = [0.05, 0.0]\nyaw_deg = 10.0");
+    let text = std::fs::read_to_string(scene_path("straight"))
+        .unwrap()
+        .replace("end_m = 0.0          # one pose", "end_m = 0.5\n[trajectory.mount]\noffset_m = [0.05, 0.0]\nyaw_deg = 10.0");
     let r = renderer_from_text(&text, "ideal");
     let t = tofpipe_sim::truth::frame_truth(&r.net, &r.pose(0).unwrap());
     let a = t.pipe_axis.unwrap();

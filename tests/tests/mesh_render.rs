@@ -66,7 +66,12 @@ fn straight_mesh_agrees_with_analytic_within_the_sagitta() {
 /// A triangle is hit from its front only and reports the exact point.
 #[test]
 fn triangle_is_one_sided_and_exact() {
-    let tri = |a, b, c| Primitive { shape: Shape::Triangle { a, b, c, two_sided: false }, albedo: 0.5, owner: Owner::Obstacle(0), clip: Vec::new() };
+    let tri = |a, b, c| Primitive {
+        shape: Shape::Triangle { a, b, c, two_sided: false },
+        albedo: 0.5,
+        owner: Owner::Obstacle(0),
+        clip: Vec::new(),
+    };
     // Front side faces -z (towards the ray origin at z = -1).
     let g = SceneGeometry::from_prims(vec![tri(DVec3::new(-1.0, -1.0, 0.0), DVec3::new(0.0, 1.0, 0.0), DVec3::new(1.0, -1.0, 0.0))]);
     let d = DVec3::new(0.1, 0.2, 1.0).normalize();
@@ -118,7 +123,12 @@ fn bend_mesh_agrees_with_analytic_within_sagitta_and_bulge() {
             let cos = DVec3::new(nx[i] as f64, ny[i] as f64, nz[i] as f64).dot(-d);
             let gap = (ta[i] as f64 - tm[i] as f64) * cos;
             // 1e-6 m: f32 storage of ranges of a few metres.
-            assert!(gap <= mesh.sagitta_m + 1e-6 && gap >= -mesh.bulge_m - 1e-6, "({col},{row}): gap {gap}, bounds -{} .. {}", mesh.bulge_m, mesh.sagitta_m);
+            assert!(
+                gap <= mesh.sagitta_m + 1e-6 && gap >= -mesh.bulge_m - 1e-6,
+                "({col},{row}): gap {gap}, bounds -{} .. {}",
+                mesh.bulge_m,
+                mesh.sagitta_m
+            );
             lo = lo.min(gap);
             hi = hi.max(gap);
         }

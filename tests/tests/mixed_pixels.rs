@@ -62,7 +62,8 @@ fn jump_edges(sets: &[&str]) {
 /// quadrature error of the pixel-area integral alone.
 #[test]
 fn adaptive_subpixel_matches_the_full_grid() {
-    let cases: &[(&str, &[usize])] = &[("obstacle_small", &[50]), ("network", &[0, 60, 120, 200, 300]), ("bend90", &[10, 60]), ("t_junction", &[30])];
+    let cases: &[(&str, &[usize])] =
+        &[("obstacle_small", &[50]), ("network", &[0, 60, 120, 200, 300]), ("bend90", &[10, 60]), ("t_junction", &[30])];
     let full_set = ["sensor.subpixel.enabled=true", "sensor.subpixel.n=4"];
     let adapt_set = ["sensor.subpixel.enabled=true", "sensor.subpixel.n=4", "sensor.subpixel.adaptive=true"];
     let mut worst_range = 0.0f32;
@@ -94,7 +95,9 @@ fn adaptive_subpixel_matches_the_full_grid() {
     }
     diffs.sort_by(f32::total_cmp);
     let p99 = diffs.get(diffs.len() * 99 / 100).copied().unwrap_or(0.0);
-    eprintln!("adaptive vs full: {same} of {total} pixels identical; range diff p99 {p99:e} m, worst {worst_range:e} m; amplitude worst {worst_amp:e}");
+    eprintln!(
+        "adaptive vs full: {same} of {total} pixels identical; range diff p99 {p99:e} m, worst {worst_range:e} m; amplitude worst {worst_amp:e}"
+    );
     // Edge pixels (supersampled) come out identical; there must be many.
     assert!(same * 50 > total, "{same} of {total} identical");
     // Elsewhere the two quadratures of a smooth surface differ by the

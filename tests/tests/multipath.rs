@@ -125,9 +125,17 @@ fn one_bounce_in_straight_pipe_matches_numerical_integral_ring_by_ring() {
                 continue;
             }
             let mc = sum[k][part] / cnt[k][part] as f64;
-            let q = groups[k][part].iter().filter(|g| g.1 > 0).map(|g| quadrature_error(g.0 / g.1 as f64) * g.1 as f64).sum::<f64>() / cnt[k][part] as f64;
+            let q = groups[k][part].iter().filter(|g| g.1 > 0).map(|g| quadrature_error(g.0 / g.1 as f64) * g.1 as f64).sum::<f64>()
+                / cnt[k][part] as f64;
             let alpha = groups[k][part].iter().map(|g| g.0).sum::<f64>() / cnt[k][part] as f64;
-            eprintln!("ring {k} {}: alpha {:.2} deg, {} px: MC {:.2} mm, quadrature {:.2} mm", ["cap", "wall"][part], alpha.to_degrees(), cnt[k][part], mc * 1e3, q * 1e3);
+            eprintln!(
+                "ring {k} {}: alpha {:.2} deg, {} px: MC {:.2} mm, quadrature {:.2} mm",
+                ["cap", "wall"][part],
+                alpha.to_degrees(),
+                cnt[k][part],
+                mc * 1e3,
+                q * 1e3
+            );
             // 1 mm: the bound. At 256 spp (BSDF and emitter sampling
             // under MIS) ring averages of the Monte Carlo estimate scatter by
             // ~0.1 mm; the quadrature grids are good to ~0.05 mm.

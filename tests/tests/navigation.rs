@@ -244,9 +244,7 @@ fn navigate_output_has_the_issues_shape() {
     let out = tmp.path().join("run");
     write_run(&out, &run, false).unwrap();
 
-    let read = |name: &str| -> Value {
-        serde_json::from_slice(&std::fs::read(out.join(name)).expect(name)).expect("valid JSON")
-    };
+    let read = |name: &str| -> Value { serde_json::from_slice(&std::fs::read(out.join(name)).expect(name)).expect("valid JSON") };
     let det = read("detections.json");
     let det = det.as_array().expect("detections.json is an array");
     assert_eq!(det.len(), ds.len());

@@ -27,7 +27,10 @@ fn hits_lie_on_the_surface_of_random_straight_pipes() {
         let look = pos + dir + glam::DVec3::new(rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3));
         let text = format!(
             "format = \"tofpipe-scene\"\nversion = 1\n[[nodes]]\nid = \"a\"\nposition = {:?}\n[[nodes]]\nid = \"b\"\nposition = {:?}\nend = \"closed\"\n[[pipes]]\nid = \"p\"\nfrom = \"a\"\nto = \"b\"\ndiameter_m = {diameter}\n[trajectory]\n[[trajectory.poses]]\nposition = {:?}\nlook_at = {:?}\n",
-            start.to_array(), end.to_array(), pos.to_array(), look.to_array()
+            start.to_array(),
+            end.to_array(),
+            pos.to_array(),
+            look.to_array()
         );
         let rend = renderer_from_text(&text, "ideal");
         let out = rend.render(0, seed).unwrap();
@@ -105,18 +108,28 @@ fn culled_bundles_agree_with_brute_force() {
                 let a = glam::DVec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)).normalize();
                 let (u, v) = a.any_orthonormal_pair();
                 let half = rng.random_range(0.001..0.05);
-                let rays: Vec<glam::DVec3> = (0..64).map(|i| (a + u * (half * ((i % 8) as f64 / 3.5 - 1.0)) + v * (half * ((i / 8) as f64 / 3.5 - 1.0))).normalize()).collect();
+                let rays: Vec<glam::DVec3> = (0..64)
+                    .map(|i| (a + u * (half * ((i % 8) as f64 / 3.5 - 1.0)) + v * (half * ((i / 8) as f64 / 3.5 - 1.0))).normalize())
+                    .collect();
                 let py = RayPyramid::enclosing(&rays);
                 assert!(rays.iter().all(|d| py.normals.iter().all(|n| n.dot(*d) <= 0.0)), "pyramid leaves out a ray");
                 r.geom.cull(pose.position, &py, &mut cands);
                 // Four rays at a time in SIMD lanes: the same bits as one
                 // at a time (hit point and normal included).
                 for q in rays.chunks(4) {
-                    let lanes = r.geom.trace_among4(&cands, pose.position, &V4::from_lanes([q[0], q[1], q[2], q[3]]), 1e-6, tofpipe_sim::lanes::F4::splat(f64::INFINITY));
+                    let lanes = r.geom.trace_among4(
+                        &cands,
+                        pose.position,
+                        &V4::from_lanes([q[0], q[1], q[2], q[3]]),
+                        1e-6,
+                        tofpipe_sim::lanes::F4::splat(f64::INFINITY),
+                    );
                     for (k, d) in q.iter().enumerate() {
                         let l = lanes.lane(k);
                         let s = r.geom.trace_among(&cands, pose.position, *d, 1e-6, f64::INFINITY);
-                        let bits = |h: Option<tofpipe_sim::geometry::Hit>| h.map(|h| (h.prim, h.t.to_bits(), h.point.to_array().map(f64::to_bits), h.normal.to_array().map(f64::to_bits)));
+                        let bits = |h: Option<tofpipe_sim::geometry::Hit>| {
+                            h.map(|h| (h.prim, h.t.to_bits(), h.point.to_array().map(f64::to_bits), h.normal.to_array().map(f64::to_bits)))
+                        };
                         assert_eq!(bits(l), bits(s), "{scene} pose {k} dir {d}: four lanes vs one ray");
                         lane_hits += l.is_some() as usize;
                     }
@@ -128,7 +141,10 @@ fn culled_bundles_agree_with_brute_force() {
                     // the whole ray, nothing before the closest hit.
                     assert_eq!(r.geom.occluded(pose.position, *d, 1e-6, f64::INFINITY), b.is_some(), "{scene} pose {k} dir {d}: occluded");
                     if let Some(b) = b {
-                        assert!(!r.geom.occluded(pose.position, *d, 1e-6, b.t * (1.0 - 1e-9)), "{scene} pose {k} dir {d}: occluded before the hit");
+                        assert!(
+                            !r.geom.occluded(pose.position, *d, 1e-6, b.t * (1.0 - 1e-9)),
+                            "{scene} pose {k} dir {d}: occluded before the hit"
+                        );
                     }
                     match (a, b) {
                         (Some(a), Some(b)) => {

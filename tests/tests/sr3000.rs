@@ -18,7 +18,8 @@ fn apparent_radius_line(camera: &str, sets: &[&str]) -> (f64, f64, usize) {
     // Frame 30: the openings' near edge 1.6 m ahead, so 0.3-1.2 m is plain pipe.
     let out = r.render(30, 5).unwrap();
     let axis = out.truth.pipe_axis.unwrap();
-    let (range, label, conf) = (out.frame.channel(ch::RANGE).unwrap(), out.frame.channel(ch::GT_LABEL).unwrap(), out.frame.get(ch::CONFIDENCE));
+    let (range, label, conf) =
+        (out.frame.channel(ch::RANGE).unwrap(), out.frame.channel(ch::GT_LABEL).unwrap(), out.frame.get(ch::CONFIDENCE));
     let (mut n, mut sh, mut sr, mut shh, mut shr) = (0usize, 0.0, 0.0, 0.0, 0.0);
     for row in 0..r.camera.height {
         for col in 0..r.camera.width {
@@ -80,7 +81,8 @@ fn motion_across_the_taps_matches_four_tap_sampling_of_the_moving_scene() {
     let (a, b) = (still.render(20, 1).unwrap().frame, moving.render(20, 1).unwrap().frame);
     let (w, h) = (still.camera.width, still.camera.height);
     let i = (h / 2) * w + w / 2;
-    let (r0, r1, gt) = (a.channel(ch::RANGE).unwrap()[i] as f64, b.channel(ch::RANGE).unwrap()[i] as f64, b.channel(ch::GT_RANGE).unwrap()[i] as f64);
+    let (r0, r1, gt) =
+        (a.channel(ch::RANGE).unwrap()[i] as f64, b.channel(ch::RANGE).unwrap()[i] as f64, b.channel(ch::GT_RANGE).unwrap()[i] as f64);
     assert!((r0 - gt).abs() < 1e-5, "still {r0} vs {gt}");
     let ray = still.camera.pixel_ray(w / 2, h / 2);
     let (f, c0) = (20e6, 299_792_458.0);

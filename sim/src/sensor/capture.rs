@@ -114,10 +114,7 @@ impl Multipath {
 impl Motion {
     pub fn validate(&self) -> Result<(), String> {
         if !(self.tap_spacing_s.is_finite() && self.tap_spacing_s >= 0.0) {
-            return Err(format!(
-                "sensor.motion.tap_spacing_s = {} must be >= 0",
-                self.tap_spacing_s
-            ));
+            return Err(format!("sensor.motion.tap_spacing_s = {} must be >= 0", self.tap_spacing_s));
         }
         Ok(())
     }

@@ -48,16 +48,10 @@ impl Default for Confidence {
 impl Confidence {
     pub fn validate(&self) -> Result<(), String> {
         if !(self.min_amplitude_counts.is_finite() && self.min_amplitude_counts >= 0.0) {
-            return Err(format!(
-                "sensor.confidence.min_amplitude_counts = {} must be >= 0",
-                self.min_amplitude_counts
-            ));
+            return Err(format!("sensor.confidence.min_amplitude_counts = {} must be >= 0", self.min_amplitude_counts));
         }
         if !(self.sigma_ref_m.is_finite() && self.sigma_ref_m > 0.0) {
-            return Err(format!(
-                "sensor.confidence.sigma_ref_m = {} must be positive",
-                self.sigma_ref_m
-            ));
+            return Err(format!("sensor.confidence.sigma_ref_m = {} must be positive", self.sigma_ref_m));
         }
         Ok(())
     }
@@ -78,11 +72,7 @@ impl Confidence {
         if flags != 0 {
             return (flags, 0.0);
         }
-        let c = if self.enabled && sigma_d > self.sigma_ref_m {
-            (self.sigma_ref_m / sigma_d) as f32
-        } else {
-            1.0
-        };
+        let c = if self.enabled && sigma_d > self.sigma_ref_m { (self.sigma_ref_m / sigma_d) as f32 } else { 1.0 };
         (flags, c)
     }
 }

@@ -48,15 +48,7 @@ pub struct Fpn {
 
 impl Default for Fpn {
     fn default() -> Self {
-        Fpn {
-            enabled: false,
-            seed: 1,
-            offset_smooth_m: 0.0,
-            offset_radial_m: 0.0,
-            offset_pixel_m: 0.0,
-            gain_smooth: 0.0,
-            gain_pixel: 0.0,
-        }
+        Fpn { enabled: false, seed: 1, offset_smooth_m: 0.0, offset_radial_m: 0.0, offset_pixel_m: 0.0, gain_smooth: 0.0, gain_pixel: 0.0 }
     }
 }
 
@@ -73,10 +65,7 @@ impl Fpn {
             }
         }
         if !self.offset_radial_m.is_finite() {
-            return Err(format!(
-                "sensor.fpn.offset_radial_m = {} must be finite",
-                self.offset_radial_m
-            ));
+            return Err(format!("sensor.fpn.offset_radial_m = {} must be finite", self.offset_radial_m));
         }
         Ok(())
     }
@@ -95,11 +84,7 @@ pub struct FpnMaps {
 /// farthest corner.
 pub fn rho2_map(width: usize, height: usize, cx: f64, cy: f64) -> Vec<f64> {
     let corners = [(0.0, 0.0), (width as f64 - 1.0, 0.0), (0.0, height as f64 - 1.0), (width as f64 - 1.0, height as f64 - 1.0)];
-    let r2max = corners
-        .iter()
-        .map(|&(x, y)| (x - cx) * (x - cx) + (y - cy) * (y - cy))
-        .fold(0.0f64, f64::max)
-        .max(1e-12);
+    let r2max = corners.iter().map(|&(x, y)| (x - cx) * (x - cx) + (y - cy) * (y - cy)).fold(0.0f64, f64::max).max(1e-12);
     let mut m = Vec::with_capacity(width * height);
     for y in 0..height {
         for x in 0..width {
@@ -119,9 +104,7 @@ fn smooth_field(width: usize, height: usize, rng: &mut impl rand::Rng) -> Vec<f6
             *c = if kx == 0 && ky == 0 { 0.0 } else { normal(rng) };
         }
     }
-    let basis = |k: usize, i: usize, n: usize| {
-        (std::f64::consts::PI * k as f64 * (i as f64 + 0.5) / n as f64).cos()
-    };
+    let basis = |k: usize, i: usize, n: usize| (std::f64::consts::PI * k as f64 * (i as f64 + 0.5) / n as f64).cos();
     let bx: Vec<[f64; MODES]> = (0..width).map(|x| std::array::from_fn(|k| basis(k, x, width))).collect();
     let by: Vec<[f64; MODES]> = (0..height).map(|y| std::array::from_fn(|k| basis(k, y, height))).collect();
     let mut f = Vec::with_capacity(width * height);

@@ -51,9 +51,9 @@ pub mod psf;
 pub mod radiometry;
 mod readout;
 pub mod taps;
-pub mod trig;
 #[cfg(test)]
 mod tests;
+pub mod trig;
 pub mod vignetting;
 
 pub use capture::{Motion, Multipath, Subpixel};
@@ -140,13 +140,7 @@ pub struct LightImage {
 impl LightImage {
     pub fn zeros(width: usize, height: usize) -> Self {
         let n = width * height;
-        LightImage {
-            width,
-            height,
-            re: vec![0.0; n],
-            im: vec![0.0; n],
-            dc: vec![0.0; n],
-        }
+        LightImage { width, height, re: vec![0.0; n], im: vec![0.0; n], dc: vec![0.0; n] }
     }
 }
 
@@ -203,4 +197,3 @@ pub fn phasor_of_path(l: f64, modulation_hz: f64) -> (f64, f64) {
 pub fn phase_of_path(l: f64, modulation_hz: f64) -> f64 {
     TAU * modulation_hz * l / crate::profile::C
 }
-

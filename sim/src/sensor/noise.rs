@@ -62,10 +62,7 @@ impl Default for Noise {
 impl Noise {
     pub fn validate(&self) -> Result<(), String> {
         if !(self.read_noise_e.is_finite() && self.read_noise_e >= 0.0) {
-            return Err(format!(
-                "sensor.noise.read_noise_e = {} must be >= 0",
-                self.read_noise_e
-            ));
+            return Err(format!("sensor.noise.read_noise_e = {} must be >= 0", self.read_noise_e));
         }
         Ok(())
     }
@@ -93,10 +90,7 @@ impl Default for Saturation {
 impl Saturation {
     pub fn validate(&self) -> Result<(), String> {
         if !(self.full_well_e.is_finite() && self.full_well_e > 0.0) {
-            return Err(format!(
-                "sensor.saturation.full_well_e = {} must be positive",
-                self.full_well_e
-            ));
+            return Err(format!("sensor.saturation.full_well_e = {} must be positive", self.full_well_e));
         }
         Ok(())
     }

@@ -100,11 +100,7 @@ pub struct Psf {
 
 impl Default for Psf {
     fn default() -> Self {
-        Psf {
-            enabled: false,
-            core: PsfLobe::default(),
-            tail: PsfLobe { width_px: 10.0, ..PsfLobe::default() },
-        }
+        Psf { enabled: false, core: PsfLobe::default(), tail: PsfLobe { width_px: 10.0, ..PsfLobe::default() } }
     }
 }
 
@@ -125,19 +121,11 @@ impl Psf {
             return Err(format!("sensor.psf.core.width_px = {} must be positive", self.core.width_px));
         }
         if !(self.tail.width_px.is_finite() && self.tail.width_px >= MIN_TAIL_WIDTH_PX) {
-            return Err(format!(
-                "sensor.psf.tail.width_px = {} must be >= {MIN_TAIL_WIDTH_PX}",
-                self.tail.width_px
-            ));
+            return Err(format!("sensor.psf.tail.width_px = {} must be >= {MIN_TAIL_WIDTH_PX}", self.tail.width_px));
         }
-        for (k, v) in [
-            ("weight", self.core.weight + self.tail.weight),
-            ("weight_edge", self.core.weight_edge + self.tail.weight_edge),
-        ] {
+        for (k, v) in [("weight", self.core.weight + self.tail.weight), ("weight_edge", self.core.weight_edge + self.tail.weight_edge)] {
             if v > 1.0 {
-                return Err(format!(
-                    "sensor.psf.core.{k} + sensor.psf.tail.{k} = {v} must be at most 1"
-                ));
+                return Err(format!("sensor.psf.core.{k} + sensor.psf.tail.{k} = {v} must be at most 1"));
             }
         }
         Ok(())
@@ -397,10 +385,7 @@ pub const TAIL_PX_PER_BIN: f64 = 7.5;
 /// The bin side for a tail of scale `s` on a `w x h` image.
 #[allow(clippy::manual_is_multiple_of)] // is_multiple_of is newer than rust-version
 pub fn tail_bin(s: f64, w: usize, h: usize) -> usize {
-    (1..=MAX_TAIL_BIN)
-        .rev()
-        .find(|&b| b as f64 * TAIL_PX_PER_BIN <= s && w % b == 0 && h % b == 0)
-        .unwrap_or(1)
+    (1..=MAX_TAIL_BIN).rev().find(|&b| b as f64 * TAIL_PX_PER_BIN <= s && w % b == 0 && h % b == 0).unwrap_or(1)
 }
 
 /// Variance (px^2, per axis) of the blur that splatting a pixel onto the
@@ -620,7 +605,11 @@ impl TailLobe {
     /// The scattered light on the bins of the binned input `fill` (per bin
     /// row, `nbx` values of `re + i im` or `dc + 0 i`), for both inputs:
     /// `nby` rows of `wp`.
-    fn scatter(&self, fill_c: impl Fn(usize, &mut [Cx]) + Sync + Send, fill_d: impl Fn(usize, &mut [Cx]) + Sync + Send) -> (Vec<Cx>, Vec<Cx>) {
+    fn scatter(
+        &self,
+        fill_c: impl Fn(usize, &mut [Cx]) + Sync + Send,
+        fill_d: impl Fn(usize, &mut [Cx]) + Sync + Send,
+    ) -> (Vec<Cx>, Vec<Cx>) {
         let fft = &self.fft;
         let nby = fft.h;
         let (mut a, mut c) = rayon::join(move || fft.rows_forward(nby, fill_c), move || fft.rows_forward(nby, fill_d));
@@ -712,7 +701,6 @@ impl TailLobe {
         }
         u
     }
-
 }
 
 /// `sum_i a_i b_i` in four interleaved partial sums added in a fixed
@@ -808,7 +796,9 @@ impl PsfModel {
             // m(B') = sum_p t(p, B') / b^2 (1 inside, not at the borders,
             // where the spreading extrapolates), so what pixel q keeps is
             // its splat weights times (K_b * m).
-            let mass = |into: &[Vec<(usize, f64)>]| -> Vec<f64> { into.iter().map(|l| l.iter().map(|&(_, wt)| wt).sum::<f64>() / t.b as f64).collect() };
+            let mass = |into: &[Vec<(usize, f64)>]| -> Vec<f64> {
+                into.iter().map(|l| l.iter().map(|&(_, wt)| wt).sum::<f64>() / t.b as f64).collect()
+            };
             let (mx, my) = (mass(&t.into_x), mass(&t.into_y));
             let m = |by: usize, row: &mut [Cx]| {
                 for (o, &vx) in row[..mx.len()].iter_mut().zip(&mx) {

@@ -42,12 +42,7 @@ pub struct Radiometry {
 
 impl Default for Radiometry {
     fn default() -> Self {
-        Radiometry {
-            electrons_per_unit_s: 1.0,
-            integration_time_s: 1.0,
-            demodulation_contrast: 1.0,
-            electrons_per_count: 1.0,
-        }
+        Radiometry { electrons_per_unit_s: 1.0, integration_time_s: 1.0, demodulation_contrast: 1.0, electrons_per_count: 1.0 }
     }
 }
 
@@ -69,9 +64,7 @@ impl Radiometry {
         }
         let m = self.demodulation_contrast;
         if !(m.is_finite() && m > 0.0 && m <= 1.0) {
-            return Err(format!(
-                "sensor.radiometry.demodulation_contrast = {m} must be in (0, 1]"
-            ));
+            return Err(format!("sensor.radiometry.demodulation_contrast = {m} must be in (0, 1]"));
         }
         Ok(())
     }
@@ -100,10 +93,7 @@ impl Ambient {
 
     pub fn validate(&self) -> Result<(), String> {
         if !(self.level.is_finite() && self.level >= 0.0) {
-            return Err(format!(
-                "sensor.ambient.level = {} must be >= 0",
-                self.level
-            ));
+            return Err(format!("sensor.ambient.level = {} must be >= 0", self.level));
         }
         Ok(())
     }

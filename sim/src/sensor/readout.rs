@@ -11,13 +11,13 @@ use super::fpn::FpnMaps;
 use super::noise::{POISSON_EXACT_BELOW, normal, pixel_rng, shot};
 use super::psf::{PsfModel, PsfStats};
 use super::taps::{demodulate, tap_means};
+use super::trig;
 use super::vignetting::cos_power_gains;
 use super::{LightImage, SensorConfig, SensorOutput, phase_of, range_of_phase};
+use crate::lanes::{F4, M4, lanes};
 use rayon::prelude::*;
 use std::borrow::Cow;
 use std::f64::consts::{PI, SQRT_2, TAU};
-use super::trig;
-use crate::lanes::{F4, M4, lanes};
 use std::sync::{Arc, Mutex};
 use tofpipe_core::camera::CameraModel;
 
@@ -114,11 +114,7 @@ impl Sensor {
     /// gains are applied per pixel there (no copy of the image); with it,
     /// here, before the scattering.
     fn staged<'a>(&self, light: &'a LightImage) -> Cow<'a, LightImage> {
-        assert_eq!(
-            (light.width, light.height),
-            (self.camera.width, self.camera.height),
-            "light image and camera sizes differ"
-        );
+        assert_eq!((light.width, light.height), (self.camera.width, self.camera.height), "light image and camera sizes differ");
         match &self.psf {
             None => Cow::Borrowed(light),
             Some(_) => Cow::Owned(self.optics(light).0),
@@ -339,11 +335,7 @@ impl Sensor {
         out.amplitude = d.amplitude as f32;
         out.intensity = d.offset as f32;
         out.range = if d.amplitude > 0.0 { range_of_phase(d.phase, self.modulation_hz) as f32 } else { 0.0 };
-        let sigma = if cfg.confidence.enabled && d.amplitude > 0.0 {
-            self.predicted_sigma_m(d.amplitude * e, d.offset * e)
-        } else {
-            0.0
-        };
+        let sigma = if cfg.confidence.enabled && d.amplitude > 0.0 { self.predicted_sigma_m(d.amplitude * e, d.offset * e) } else { 0.0 };
         let (flags, c) = cfg.confidence.grade(d.amplitude, saturated, sigma);
         out.flags = flags;
         out.confidence = c;
@@ -360,10 +352,7 @@ const CACHE_LEN: usize = 4;
 
 fn cached(cfg: &SensorConfig, modulation_hz: f64, camera: &CameraModel) -> Arc<Sensor> {
     let mut c = CACHE.lock().unwrap_or_else(|e| e.into_inner());
-    if let Some(s) = c
-        .iter()
-        .find(|s| s.modulation_hz.to_bits() == modulation_hz.to_bits() && s.camera == *camera && s.cfg == *cfg)
-    {
+    if let Some(s) = c.iter().find(|s| s.modulation_hz.to_bits() == modulation_hz.to_bits() && s.camera == *camera && s.cfg == *cfg) {
         return Arc::clone(s);
     }
     let s = Arc::new(Sensor::new(cfg, modulation_hz, camera));
@@ -434,8 +423,21 @@ fn light4(s: &Sensor, l: &LightImage, base: usize, count: usize) -> (F4, F4, F4,
 
 /// Writes the first `count` lanes of four pixels' results at `j0`.
 #[inline(always)]
-fn write_block(out: &mut ExactOut, j0: usize, count: usize, amplitude: [f32; 4], intensity: [f32; 4], range: [f32; 4], graded: [(u8, f32); 4]) {
-    let chans = [(&mut *out.amplitude, amplitude), (&mut *out.intensity, intensity), (&mut *out.range, range), (&mut *out.confidence, lanes(|k| graded[k].1))];
+fn write_block(
+    out: &mut ExactOut,
+    j0: usize,
+    count: usize,
+    amplitude: [f32; 4],
+    intensity: [f32; 4],
+    range: [f32; 4],
+    graded: [(u8, f32); 4],
+) {
+    let chans = [
+        (&mut *out.amplitude, amplitude),
+        (&mut *out.intensity, intensity),
+        (&mut *out.range, range),
+        (&mut *out.confidence, lanes(|k| graded[k].1)),
+    ];
     for (o, v) in chans {
         o[j0..j0 + count].copy_from_slice(&v[..count]);
     }
@@ -588,7 +590,11 @@ mod tests {
     #[test]
     fn exact_lanes_give_the_bits_of_the_per_pixel_code() {
         for psf in ["true", "false"] {
-            let sets: Vec<String> = ["noise", "saturation", "quantization", "wiggling", "multipath"].iter().map(|d| format!("sensor.{d}.enabled=false")).chain([format!("sensor.psf.enabled={psf}"), "sensor.ambient.enabled=true".into()]).collect();
+            let sets: Vec<String> = ["noise", "saturation", "quantization", "wiggling", "multipath"]
+                .iter()
+                .map(|d| format!("sensor.{d}.enabled=false"))
+                .chain([format!("sensor.psf.enabled={psf}"), "sensor.ambient.enabled=true".into()])
+                .collect();
             let profile = crate::profile::CameraProfile::load("sr3000", &sets).unwrap();
             assert!(profile.sensor.fpn.enabled && profile.sensor.vignetting.enabled && !profile.sensor.tap_defects());
             let camera = profile.camera();
@@ -613,14 +619,16 @@ mod tests {
     #[test]
     fn noisy_lanes_give_the_bits_of_the_per_pixel_code() {
         let all = ["noise", "saturation", "quantization", "wiggling"];
-        let mut cases: Vec<Vec<String>> = all.iter().map(|on| all.iter().map(|d| format!("sensor.{d}.enabled={}", d == on)).collect()).collect();
+        let mut cases: Vec<Vec<String>> =
+            all.iter().map(|on| all.iter().map(|d| format!("sensor.{d}.enabled={}", d == on)).collect()).collect();
         cases.push(vec!["sensor.noise.shot=false".into()]);
         cases.push(vec!["sensor.noise.read_noise_e=0".into(), "sensor.confidence.enabled=false".into()]);
         cases.push(vec![]);
         let mut poisson = 0;
         for psf in ["true", "false"] {
             for case in &cases {
-                let sets: Vec<String> = case.iter().cloned().chain([format!("sensor.psf.enabled={psf}"), "sensor.ambient.enabled=true".into()]).collect();
+                let sets: Vec<String> =
+                    case.iter().cloned().chain([format!("sensor.psf.enabled={psf}"), "sensor.ambient.enabled=true".into()]).collect();
                 let profile = crate::profile::CameraProfile::load("sr3000", &sets).unwrap();
                 assert!(profile.sensor.tap_defects(), "{sets:?}");
                 let camera = profile.camera();

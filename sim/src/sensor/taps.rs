@@ -95,12 +95,7 @@ pub fn tap_means(b: f64, a: f64, cs: (f64, f64), h: &[f64; 3]) -> [f64; 4] {
         ge += h[0] * c3 + h[1] * c5 + h[2] * c7;
         go += -h[0] * s3 + h[1] * s5 - h[2] * s7;
     }
-    [
-        (b + a * ge).max(0.0),
-        (b + a * go).max(0.0),
-        (b - a * ge).max(0.0),
-        (b - a * go).max(0.0),
-    ]
+    [(b + a * ge).max(0.0), (b + a * go).max(0.0), (b - a * ge).max(0.0), (b - a * go).max(0.0)]
 }
 
 /// Phase (radians in `[0, 2 pi)`), amplitude and offset from four taps.
@@ -153,8 +148,7 @@ mod tests {
             let t = tap_means(5.0, 2.0, (phi.cos(), phi.sin()), &h);
             for (k, tk) in t.iter().enumerate() {
                 let psi = phi - k as f64 * TAU / 4.0;
-                let g = psi.cos() + h[0] * (3.0 * psi).cos() + h[1] * (5.0 * psi).cos()
-                    + h[2] * (7.0 * psi).cos();
+                let g = psi.cos() + h[0] * (3.0 * psi).cos() + h[1] * (5.0 * psi).cos() + h[2] * (7.0 * psi).cos();
                 assert!((tk - (5.0 + 2.0 * g)).abs() < 1e-12, "{i} {k}");
             }
         }

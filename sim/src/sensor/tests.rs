@@ -326,8 +326,8 @@ fn scatter_direct(cfg: &Psf, w: usize, h: usize, x: &[f64]) -> (Vec<f64>, f64) {
         for qx in 0..w {
             let q = qy * w + qx;
             let r2 = rho2(w, h, qx, qy);
-            let wq = cfg.core.weight + cfg.tail.weight
-                + (cfg.core.weight_edge - cfg.core.weight + cfg.tail.weight_edge - cfg.tail.weight) * r2;
+            let wq =
+                cfg.core.weight + cfg.tail.weight + (cfg.core.weight_edge - cfg.core.weight + cfg.tail.weight_edge - cfg.tail.weight) * r2;
             out[q] += (1.0 - wq) * x[q];
             let mut landed = 0.0;
             for py in 0..h {
@@ -402,7 +402,8 @@ fn a_bright_near_object_pulls_dim_far_pixels_closer_as_the_kernel_predicts() {
         let (mut re, mut im) = (0.0, 0.0);
         let wq: f64 = {
             let r2 = rho2(w, h, x, y);
-            cfg.psf.core.weight + cfg.psf.tail.weight
+            cfg.psf.core.weight
+                + cfg.psf.tail.weight
                 + (cfg.psf.core.weight_edge - cfg.psf.core.weight + cfg.psf.tail.weight_edge - cfg.psf.tail.weight) * r2
         };
         re += (1.0 - wq) * l.re[p];
@@ -434,7 +435,15 @@ fn a_bright_near_object_pulls_dim_far_pixels_closer_as_the_kernel_predicts() {
 fn fixed_pattern_shifts_range_by_the_offset_map_and_scales_amplitude() {
     let (w, h) = (40, 30);
     let mut cfg = SensorConfig::default();
-    cfg.fpn = Fpn { enabled: true, seed: 4, offset_smooth_m: 0.01, offset_radial_m: 0.02, offset_pixel_m: 0.005, gain_smooth: 0.03, gain_pixel: 0.01 };
+    cfg.fpn = Fpn {
+        enabled: true,
+        seed: 4,
+        offset_smooth_m: 0.01,
+        offset_radial_m: 0.02,
+        offset_pixel_m: 0.005,
+        gain_smooth: 0.03,
+        gain_pixel: 0.01,
+    };
     let camera = cam(w, h);
     let maps = fpn::FpnMaps::generate(&cfg.fpn, w, h, camera.cx, camera.cy);
     let mut l = LightImage::zeros(w, h);
@@ -578,8 +587,6 @@ fn sr3000_reads_realistic_counts_and_noise() {
     assert!(amp / k > 5000.0, "amplitude {}", amp / k);
 }
 
-
-
 #[test]
 fn sr3000_frame_of_a_straight_pipe_through_the_renderer() {
     // End to end through the renderer's one call site: a closed 40 cm pipe
@@ -692,7 +699,12 @@ fn binned_tail_matches_the_full_resolution_tail() {
         // as well as the light kept does
         for k in 0..3 {
             assert!((st.removed[k] - st1.removed[k]).abs() <= 1e-12 * st1.removed[k].abs().max(1.0));
-            assert!((st.lost[k] - st1.lost[k]).abs() < 0.01 * st1.lost[k].abs() + 1e-9, "b {b} component {k}: {} vs {}", st.lost[k], st1.lost[k]);
+            assert!(
+                (st.lost[k] - st1.lost[k]).abs() < 0.01 * st1.lost[k].abs() + 1e-9,
+                "b {b} component {k}: {} vs {}",
+                st.lost[k],
+                st1.lost[k]
+            );
         }
         full.iter().zip(&binned).map(|(a, b)| (a.0 - b.0).hypot(a.1 - b.1) / a.0.hypot(a.1)).fold(0.0f64, f64::max)
     };
