@@ -10,8 +10,23 @@
 //! camera measures); `depth` is the z coordinate of the point.
 
 use crate::error::{CoreError, Result};
+use crate::tomldoc::{FieldError, Limit, check_range};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
+
+/// Largest image side of a camera model, pixels (the cameras of interest
+/// have at most 640 x 480; the bound keeps a typo from allocating
+/// gigabytes). Camera profiles, which the renderer allocates rays for,
+/// allow at most [`MAX_RENDER_SIDE`].
+pub const MAX_IMAGE_SIDE: usize = 16384;
+/// Largest image side a camera profile may render, pixels.
+pub const MAX_RENDER_SIDE: usize = 4096;
+/// Largest angle between a pixel's ray and the optical axis, degrees: the
+/// renderer bounds bundles of rays by planes through their mean, which
+/// needs every ray well in front of the camera.
+pub const MAX_FIELD_ANGLE_DEG: f64 = 75.0;
+/// Pixel stride of [`CameraModel::validate`]'s lens check.
+pub const LENS_CHECK_STRIDE_PX: usize = 4;
 
 /// Lens distortion coefficients (OpenCV's `k1, k2, p1, p2, k3`).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -112,19 +127,93 @@ impl CameraModel {
         }
     }
 
-    /// Checks that the parameters describe a camera.
+    /// The ranges of the camera model's values: a size of 1 to
+    /// [`MAX_IMAGE_SIDE`] pixels a side, focal lengths in pixels, the
+    /// principal point within the image or beside it, distortion
+    /// coefficients.
+    pub const LIMITS: &[Limit] = &[
+        Limit::new("width", 1.0, MAX_IMAGE_SIDE as f64, "pixels"),
+        Limit::new("height", 1.0, MAX_IMAGE_SIDE as f64, "pixels"),
+        Limit::above("fx", 0.0, 1e6, "pixels"),
+        Limit::above("fy", 0.0, 1e6, "pixels"),
+        Limit::new("distortion.k1", -1000.0, 1000.0, ""),
+        Limit::new("distortion.k2", -1000.0, 1000.0, ""),
+        Limit::new("distortion.k3", -1000.0, 1000.0, ""),
+        Limit::new("distortion.p1", -1000.0, 1000.0, ""),
+        Limit::new("distortion.p2", -1000.0, 1000.0, ""),
+    ];
+
+    /// Checks that the parameters describe a camera: [`CameraModel::LIMITS`],
+    /// a principal point within one image size of the image
+    /// (`cx` in `[-width, 2 width]`, `cy` likewise), and a lens model that
+    /// maps every pixel to one ray, at most [`MAX_FIELD_ANGLE_DEG`] off the
+    /// optical axis, and back.
     pub fn validate(&self) -> Result<()> {
-        if self.width == 0 || self.height == 0 {
-            return Err(CoreError::Camera(format!("image size {} x {} must be positive", self.width, self.height)));
+        self.validate_fields().map_err(|e| CoreError::Camera(e.to_string()))
+    }
+
+    /// [`CameraModel::validate`] with the offending field named.
+    pub fn validate_fields(&self) -> std::result::Result<(), FieldError> {
+        let d = &self.distortion;
+        let values = [self.width as f64, self.height as f64, self.fx, self.fy, d.k1, d.k2, d.k3, d.p1, d.p2];
+        for (l, v) in Self::LIMITS.iter().zip(values) {
+            l.check(l.path, v)?;
         }
-        for (name, v) in [("fx", self.fx), ("fy", self.fy)] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(CoreError::Camera(format!("{name} = {v} must be a positive focal length in pixels")));
+        let (w, h) = (self.width as f64, self.height as f64);
+        check_range("cx", self.cx, -w, 2.0 * w, "pixels")?;
+        check_range("cy", self.cy, -h, 2.0 * h, "pixels")?;
+        self.check_lens().map_err(|e| FieldError::new("distortion", e))
+    }
+
+    /// The lens model is invertible over the image: along every image row
+    /// and column (every [`LENS_CHECK_STRIDE_PX`]-th pixel, and the last),
+    /// the ray of a pixel is finite, within [`MAX_FIELD_ANGLE_DEG`] of the
+    /// axis, projects back onto the pixel, and the rays keep the pixels'
+    /// order (a lens that folds the image back on itself, such as a strong
+    /// negative k1 at the corners, maps two pixels to one ray).
+    fn check_lens(&self) -> std::result::Result<(), String> {
+        let d = &self.distortion;
+        let max_tan = MAX_FIELD_ANGLE_DEG.to_radians().tan();
+        let samples = |n: usize| (0..n).step_by(LENS_CHECK_STRIDE_PX).chain(std::iter::once(n - 1));
+        let check = |u: f64, v: f64| -> std::result::Result<(f64, f64), String> {
+            let (xd, yd) = ((u - self.cx) / self.fx, (v - self.cy) / self.fy);
+            let (x, y) = d.undistort(xd, yd);
+            let (bx, by) = d.distort(x, y);
+            let back = (bx - xd).hypot(by - yd) * self.fx.min(self.fy);
+            if !(x.is_finite() && y.is_finite() && back < 1e-6) {
+                return Err(format!(
+                    "the lens model {d:?} has no inverse at pixel ({u}, {v}): no ray projects onto it (off by {back:.3e} px)"
+                ));
+            }
+            if x.hypot(y) > max_tan {
+                return Err(format!(
+                    "the lens model {d:?} puts the ray of pixel ({u}, {v}) {:.1} degrees off the axis; at most {MAX_FIELD_ANGLE_DEG}",
+                    x.hypot(y).atan().to_degrees()
+                ));
+            }
+            Ok((x, y))
+        };
+        if d.is_zero() {
+            return check(-0.5, -0.5).and(check(self.width as f64 - 0.5, self.height as f64 - 0.5)).map(|_| ());
+        }
+        for row in samples(self.height) {
+            let mut last = f64::NEG_INFINITY;
+            for col in samples(self.width) {
+                let (x, _) = check(col as f64, row as f64)?;
+                if x <= last {
+                    return Err(format!("the lens model {d:?} folds the image: row {row} turns back at column {col}"));
+                }
+                last = x;
             }
         }
-        for (name, v) in [("cx", self.cx), ("cy", self.cy)] {
-            if !v.is_finite() {
-                return Err(CoreError::Camera(format!("{name} = {v} must be finite")));
+        for col in samples(self.width) {
+            let mut last = f64::NEG_INFINITY;
+            for row in samples(self.height) {
+                let (_, y) = check(col as f64, row as f64)?;
+                if y <= last {
+                    return Err(format!("the lens model {d:?} folds the image: column {col} turns back at row {row}"));
+                }
+                last = y;
             }
         }
         Ok(())
@@ -244,10 +333,36 @@ mod tests {
     }
 
     #[test]
+    fn validate_rejects_lenses_that_fold_or_look_backwards() {
+        let mut cam = CameraModel::centred(176, 144, 8e-3, 40e-6);
+        cam.validate().unwrap();
+        // A mild barrel lens is fine.
+        cam.distortion.k1 = -0.2;
+        cam.validate().unwrap();
+        // k1 = -0.5: r (1 - 0.5 r^2) peaks at r = 0.816 (d/dr = 1 - 1.5 r^2 = 0);
+        // the corner's distorted radius hypot(88, 72) / 200 = 0.569 is beyond the peak value
+        // 0.544, so the corner pixel has no ray at all.
+        cam.distortion.k1 = -0.5;
+        let e = cam.validate().unwrap_err().to_string();
+        assert!(e.contains("no inverse") || e.contains("folds"), "{e}");
+        // A wide field: fx = 20 px puts the corner 79 degrees off axis.
+        let mut wide = CameraModel::centred(176, 144, 8e-4, 40e-6);
+        wide.fx = 20.0;
+        wide.fy = 20.0;
+        let e = wide.validate().unwrap_err().to_string();
+        assert!(e.contains("degrees off the axis"), "{e}");
+        let huge = CameraModel::centred(100_000, 10, 8e-3, 40e-6);
+        assert!(huge.validate().unwrap_err().to_string().contains("width: 100000 is out of range; valid: [1, 16384] pixels"));
+        let mut off = CameraModel::centred(64, 28, 8e-3, 40e-6);
+        off.cy = 69.0;
+        assert_eq!(off.validate().unwrap_err().to_string(), "invalid camera model: cy: 69 is out of range; valid: [-28, 56] pixels");
+    }
+
+    #[test]
     fn validate_rejects_bad_focal_length() {
         let mut cam = CameraModel::centred(176, 144, 8e-3, 40e-6);
         cam.fx = -1.0;
         let e = cam.validate().unwrap_err().to_string();
-        assert!(e.contains("fx = -1"), "{e}");
+        assert!(e.contains("fx: -1 is out of range; valid: (0, 1e6] pixels"), "{e}");
     }
 }

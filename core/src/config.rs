@@ -1,32 +1,66 @@
 //! The configuration of the navigation library: every threshold in one
 //! struct, the seed paper's value as its default, loadable from TOML.
 //!
-//! | section      | field                       | default | unit        | source |
-//! |--------------|-----------------------------|---------|-------------|--------|
-//! | `gating`     | `amplitude_per_count`       | 1e-5    | camera amplitude unit per SR3000 count | this crate (see below) |
-//! | `gating`     | `fit_min_amplitude_counts`  | 3000    | SR3000 counts | seed 000 section 5.1.2 |
-//! | `gating`     | `fit_max_range_m`           | 1.5     | m           | seed 000 section 5.1.2 |
-//! | `gating`     | `min_amplitude_counts`      | 500     | SR3000 counts | seed 000 section 3.4 |
-//! | `gating`     | `fit_subsample`             | 1       | points      | seed 000 section 5.2 used 10 |
-//! | `filters`    | `smoothing`                 | true    |             | seed 003 section II.C, stage 1 |
-//! | `filters`    | `jump_edges`                | true    |             | seed 003 section II.C, stage 2 |
-//! | `filters`    | `jump_edge_angle_deg`       | 5       | degrees     | not given in seed 003 (see field) |
-//! | `fit`        | `outlier_threshold_m`       | 0.10    | m           | seed 000 section 5.1.2 (`t`) |
-//! | `fit`        | `refine_threshold_m`        | 0.015   | m           | this crate (see field) |
-//! | `fit`        | `min_cone_apex_m`           | 2.0     | m           | seed 000 section 5.2 |
-//! | `landmarks`  | `deviation_threshold_m`     | 0.03    | m           | seed 000 section 5.2 |
-//! | `landmarks`  | `min_blob_pixels`           | 20      | pixels      | seed 000 section 3.2 |
-//! | `landmarks`  | `min_area_m2`               | 0.01    | m^2         | seed 000 section 5.2 |
-//! | `landmarks`  | `min_adjacent_edge_m`       | 0.10    | m           | seed 000 section 5.2 |
-//! | `landmarks`  | `max_internal_edge_m`       | 0.10    | m           | seed 000 section 5.2 |
-//! | `landmarks`  | `min_edge_ratio`            | 2.0     |             | seed 000 section 5.2 |
-//! | `tracking`   | `gate_distance_m`           | 0.10    | m           | seed 000 section 3.3 |
-//! | `tracking`   | `gate_angle_deg`            | 23      | degrees     | seed 000 section 3.3 |
-//! | `tracking`   | `confirm_frames`            | 5       | frames      | seed 000 section 3.3 |
-//! | `tracking`   | `max_missed_frames`         | 1       | frames      | seed 000 section 3.3 |
+//! Every numeric field must be finite and lie in its `valid` range, checked
+//! when a configuration is loaded (and by [`NavConfig::validate`]) before
+//! any frame is read; an error names the file, the line that sets the field
+//! and the field (`nav.toml:3: fit.outlier_threshold_m: NaN is not a finite
+//! number; valid: (0, 10] m`). The upper bounds are far beyond any pipe a
+//! ToF camera can see into; they are there so that a typo such as `1e30`
+//! is an error, not a run that silently gates everything away.
 //!
-//! The remaining fields (fit validity checks, simplex tolerances) are not in
-//! the seed; each says why it has its default.
+//! | section      | field                       | default | valid        | unit        | source |
+//! |--------------|-----------------------------|---------|--------------|-------------|--------|
+//! | `gating`     | `amplitude_per_count`       | 1e-5    | (0, 1e6]     | camera amplitude unit per SR3000 count | this crate (see below) |
+//! | `gating`     | `fit_min_amplitude_counts`  | 3000    | [0, 1e6]     | SR3000 counts | seed 000 section 5.1.2 |
+//! | `gating`     | `fit_max_range_m`           | 1.5     | (0, 100]     | m           | seed 000 section 5.1.2 |
+//! | `gating`     | `min_amplitude_counts`      | 500     | [0, 1e6]     | SR3000 counts | seed 000 section 3.4 |
+//! | `gating`     | `fit_subsample`             | 1       | [1, 1000]    | points      | seed 000 section 5.2 used 10 |
+//! | `filters`    | `smoothing`                 | false   | bool         |             | seed 003 section II.C, stage 1 |
+//! | `filters`    | `jump_edges`                | true    | bool         |             | seed 003 section II.C, stage 2 |
+//! | `filters`    | `jump_edge_angle_deg`       | 5       | (0, 89]      | degrees     | not given in seed 003 (see field) |
+//! | `fit`        | `outlier_threshold_m`       | 0.10    | (0, 10]      | m           | seed 000 section 5.1.2 (`t`) |
+//! | `fit`        | `refine_threshold_m`        | 0.015   | [0, 10]      | m           | this crate (see field) |
+//! | `fit`        | `cone`                      | true    | bool         |             | seed 000 section 3.1 |
+//! | `fit`        | `always_fit_both`           | false   | bool         |             | this crate |
+//! | `fit`        | `coarse_subsample`          | 16      | [1, 1000]    | points      | this crate |
+//! | `fit`        | `refine_step_m`             | 0.0005  | (0, 10]      | m           | this crate |
+//! | `fit`        | `min_cone_apex_m`           | 2.0     | [0, 1000]    | m           | seed 000 section 5.2 |
+//! | `fit`        | `min_points`                | 100     | [7, 1e7]     | points      | this crate |
+//! | `fit`        | `max_iterations`            | 4000    | [1, 1e7]     | iterations  | this crate |
+//! | `fit`        | `tolerance_m`               | 3e-4    | (0, 1]       | m           | this crate |
+//! | `fit`        | `cold_step_m`               | 0.05    | (0, 10]      | m           | this crate |
+//! | `fit`        | `warm_step_m`               | 0.005   | (0, 10]      | m           | this crate |
+//! | `fit`        | `min_inlier_fraction`       | 0.5     | [0, 1]       |             | this crate |
+//! | `fit`        | `min_theta_sectors`         | 6       | [0, 8]       | sectors     | this crate |
+//! | `fit`        | `min_radius_m`              | 0.05    | (0, 100], below `max_radius_m` | m | this crate |
+//! | `fit`        | `max_radius_m`              | 1.0     | (0, 100]     | m           | this crate |
+//! | `fit`        | `max_tilt_deg`              | 45      | (0, 89]      | degrees     | this crate |
+//! | `landmarks`  | `deviation_threshold_m`     | 0.03    | (0, 10]      | m           | seed 000 section 5.2 |
+//! | `landmarks`  | `min_blob_pixels`           | 20      | [1, 1e7]     | pixels      | seed 000 section 3.2 |
+//! | `landmarks`  | `min_area_m2`               | 0.01    | [0, 100]     | m^2         | seed 000 section 5.2 |
+//! | `landmarks`  | `min_adjacent_edge_m`       | 0.10    | [0, 100]     | m           | seed 000 section 5.2 |
+//! | `landmarks`  | `max_internal_edge_m`       | 0.10    | (0, 100]     | m           | seed 000 section 5.2 |
+//! | `landmarks`  | `min_edge_ratio`            | 2.0     | [0, 1000]    |             | seed 000 section 5.2 |
+//! | `landmarks`  | `theta_band_m`              | 0.10    | [0, 100]     | m           | this crate (see field) |
+//! | `tracking`   | `gate_distance_m`           | 0.10    | (0, 100]     | m           | seed 000 section 3.3 |
+//! | `tracking`   | `gate_angle_deg`            | 23      | (0, 180]     | degrees     | seed 000 section 3.3 |
+//! | `tracking`   | `confirm_frames`            | 5       | [1, 1e6]     | frames      | seed 000 section 3.3 |
+//! | `tracking`   | `max_missed_frames`         | 1       | [0, 1e6]     | frames      | seed 000 section 3.3 |
+//! | `tracking`   | `predict`                   | true    | bool         |             | this crate (see field) |
+//! | `tracking`   | `prediction_window_frames`  | 10      | [1, 1e6]     | frames      | this crate |
+//!
+//! Fields marked "this crate" are not in the seed; each field's doc says
+//! why it has its default.
+//!
+//! ## Files and defaults
+//!
+//! A TOML file states only what differs from a base configuration; unknown
+//! keys are errors. [`NavConfig::load`] starts from [`NavConfig::default`];
+//! [`NavConfig::load_over`] from another base, which `tofpipe navigate`
+//! uses for inputs whose amplitude is in raw counts (a MESA recording:
+//! [`NavConfig::counts`]), so that a file tuning, say, the fit keeps the
+//! counts scaling without restating it.
 //!
 //! ## Amplitude units
 //!
@@ -41,8 +75,9 @@
 //! -> 0.005 is the wall at d = 2.7 m.
 
 use crate::error::{CoreError, Result};
+use crate::tomldoc::{Limit, TomlDoc, fmt_num};
 use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Seed 000 section 5.1.2: fitting uses only points brighter than 3000
 /// SR3000 counts.
@@ -362,96 +397,131 @@ impl NavConfig {
         c
     }
 
-    /// Parses a TOML configuration; `path` only names it in errors.
+    /// Parses a TOML configuration over the defaults; `path` only names it
+    /// in errors.
     pub fn from_toml_str(text: &str, path: &Path) -> Result<NavConfig> {
-        let cfg: NavConfig = toml::from_str(text)
-            .map_err(|e| CoreError::Config { path: path.to_path_buf(), message: e.to_string().trim_end().to_string() })?;
-        cfg.validate_at(path)?;
+        NavConfig::from_toml_str_over(text, path, &NavConfig::default())
+    }
+
+    /// Parses a TOML configuration: the keys it sets replace those of
+    /// `base`, the others keep `base`'s values. Unknown keys and values of
+    /// the wrong type are errors with the line; the result is validated
+    /// ([`NavConfig::validate`]) with the line of the offending key.
+    pub fn from_toml_str_over(text: &str, path: &Path, base: &NavConfig) -> Result<NavConfig> {
+        let config_err = |message: String| CoreError::Config { path: path.to_path_buf(), message: message.trim_end().to_string() };
+        // Parsed once as a whole configuration for errors with their line
+        // (unknown keys, types), then merged over the base.
+        let parsed: NavConfig = toml::from_str(text).map_err(|e| config_err(e.to_string()))?;
+        let cfg = if *base == NavConfig::default() {
+            parsed
+        } else {
+            let file: toml::Table = toml::from_str(text).map_err(|e| config_err(e.to_string()))?;
+            let mut merged = toml::Table::try_from(base).map_err(|e| config_err(format!("base configuration: {e}")))?;
+            merge(&mut merged, file);
+            merged.try_into().map_err(|e: toml::de::Error| config_err(e.to_string()))?
+        };
+        cfg.validate_in(path, Some(text))?;
         Ok(cfg)
     }
 
-    /// Reads and validates a TOML configuration file.
+    /// Reads and validates a TOML configuration file over the defaults.
     pub fn load(path: &Path) -> Result<NavConfig> {
+        NavConfig::load_over(path, &NavConfig::default())
+    }
+
+    /// Reads and validates a TOML configuration file over `base` (see
+    /// [`NavConfig::from_toml_str_over`]).
+    pub fn load_over(path: &Path, base: &NavConfig) -> Result<NavConfig> {
         let text = std::fs::read_to_string(path).map_err(|e| CoreError::io(path, e))?;
-        NavConfig::from_toml_str(&text, path)
+        NavConfig::from_toml_str_over(&text, path, base)
     }
 
-    /// Checks that every value can work.
+    /// Checks that every value can work: each numeric field finite and in
+    /// its valid range (module docs), and the radius range not empty.
     pub fn validate(&self) -> Result<()> {
-        self.validate_at(Path::new("<built-in>"))
+        self.validate_in(Path::new("<built-in>"), None)
     }
 
-    fn validate_at(&self, path: &Path) -> Result<()> {
-        let bad = |field: &str, why: &str| CoreError::Config { path: PathBuf::from(path), message: format!("{field}: {why}") };
-        let positive = |field: &str, v: f64| {
-            if v.is_finite() && v > 0.0 { Ok(()) } else { Err(bad(field, &format!("{v} must be a positive number"))) }
+    /// Every numeric field with its valid range and unit, in the order of
+    /// the module's table.
+    fn numeric_fields(&self) -> Vec<(Limit, f64)> {
+        let (g, f, fit, l, t) = (&self.gating, &self.filters, &self.fit, &self.landmarks, &self.tracking);
+        vec![
+            (Limit::above("gating.amplitude_per_count", 0.0, 1e6, "camera amplitude units per count"), g.amplitude_per_count),
+            (Limit::new("gating.fit_min_amplitude_counts", 0.0, 1e6, "counts"), g.fit_min_amplitude_counts),
+            (Limit::above("gating.fit_max_range_m", 0.0, 100.0, "m"), g.fit_max_range_m),
+            (Limit::new("gating.min_amplitude_counts", 0.0, 1e6, "counts"), g.min_amplitude_counts),
+            (Limit::new("gating.fit_subsample", 1.0, 1000.0, "points"), g.fit_subsample as f64),
+            (Limit::above("filters.jump_edge_angle_deg", 0.0, 89.0, "degrees"), f.jump_edge_angle_deg),
+            (Limit::above("fit.outlier_threshold_m", 0.0, 10.0, "m"), fit.outlier_threshold_m),
+            (Limit::new("fit.refine_threshold_m", 0.0, 10.0, "m"), fit.refine_threshold_m),
+            (Limit::new("fit.coarse_subsample", 1.0, 1000.0, "points"), fit.coarse_subsample as f64),
+            (Limit::above("fit.refine_step_m", 0.0, 10.0, "m"), fit.refine_step_m),
+            (Limit::new("fit.min_cone_apex_m", 0.0, 1000.0, "m"), fit.min_cone_apex_m),
+            (Limit::new("fit.min_points", 7.0, 1e7, "points (the cone has 6 parameters)"), fit.min_points as f64),
+            (Limit::new("fit.max_iterations", 1.0, 1e7, "iterations"), fit.max_iterations as f64),
+            (Limit::above("fit.tolerance_m", 0.0, 1.0, "m"), fit.tolerance_m),
+            (Limit::above("fit.cold_step_m", 0.0, 10.0, "m"), fit.cold_step_m),
+            (Limit::above("fit.warm_step_m", 0.0, 10.0, "m"), fit.warm_step_m),
+            (Limit::new("fit.min_inlier_fraction", 0.0, 1.0, "(a fraction)"), fit.min_inlier_fraction),
+            (Limit::new("fit.min_theta_sectors", 0.0, 8.0, "of 8 sectors"), fit.min_theta_sectors as f64),
+            (Limit::above("fit.min_radius_m", 0.0, 100.0, "m"), fit.min_radius_m),
+            (Limit::above("fit.max_radius_m", 0.0, 100.0, "m"), fit.max_radius_m),
+            (Limit::above("fit.max_tilt_deg", 0.0, 89.0, "degrees"), fit.max_tilt_deg),
+            (Limit::above("landmarks.deviation_threshold_m", 0.0, 10.0, "m"), l.deviation_threshold_m),
+            (Limit::new("landmarks.min_blob_pixels", 1.0, 1e7, "pixels"), l.min_blob_pixels as f64),
+            (Limit::new("landmarks.min_area_m2", 0.0, 100.0, "m^2"), l.min_area_m2),
+            (Limit::new("landmarks.min_adjacent_edge_m", 0.0, 100.0, "m"), l.min_adjacent_edge_m),
+            (Limit::above("landmarks.max_internal_edge_m", 0.0, 100.0, "m"), l.max_internal_edge_m),
+            (Limit::new("landmarks.min_edge_ratio", 0.0, 1000.0, "(a ratio)"), l.min_edge_ratio),
+            (Limit::new("landmarks.theta_band_m", 0.0, 100.0, "m"), l.theta_band_m),
+            (Limit::above("tracking.gate_distance_m", 0.0, 100.0, "m"), t.gate_distance_m),
+            (Limit::above("tracking.gate_angle_deg", 0.0, 180.0, "degrees"), t.gate_angle_deg),
+            (Limit::new("tracking.confirm_frames", 1.0, 1e6, "frames"), t.confirm_frames as f64),
+            (Limit::new("tracking.max_missed_frames", 0.0, 1e6, "frames"), t.max_missed_frames as f64),
+            (Limit::new("tracking.prediction_window_frames", 1.0, 1e6, "frames"), t.prediction_window_frames as f64),
+        ]
+    }
+
+    /// Validates; `text` (the TOML the configuration came from, if any)
+    /// gives the line of an offending field.
+    fn validate_in(&self, path: &Path, text: Option<&str>) -> Result<()> {
+        let doc = text.and_then(TomlDoc::parse);
+        let line_of = |field: &str| doc.as_ref().and_then(|d| d.line_of(field));
+        let bad = |field: &str, message: String| CoreError::Field {
+            path: path.to_path_buf(),
+            line: line_of(field),
+            field: field.to_string(),
+            message,
         };
-        let non_negative = |field: &str, v: f64| {
-            if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(bad(field, &format!("{v} must be zero or positive"))) }
-        };
-        let g = &self.gating;
-        positive("gating.amplitude_per_count", g.amplitude_per_count)?;
-        non_negative("gating.fit_min_amplitude_counts", g.fit_min_amplitude_counts)?;
-        positive("gating.fit_max_range_m", g.fit_max_range_m)?;
-        non_negative("gating.min_amplitude_counts", g.min_amplitude_counts)?;
-        if g.fit_subsample == 0 {
-            return Err(bad("gating.fit_subsample", "must be at least 1"));
-        }
-        let f = &self.filters;
-        if !(f.jump_edge_angle_deg > 0.0 && f.jump_edge_angle_deg < 90.0) {
-            return Err(bad("filters.jump_edge_angle_deg", &format!("{} must lie in (0, 90)", f.jump_edge_angle_deg)));
+        for (limit, v) in self.numeric_fields() {
+            limit.check(limit.path, v).map_err(|e| bad(&e.field, e.message))?;
         }
         let fit = &self.fit;
-        positive("fit.outlier_threshold_m", fit.outlier_threshold_m)?;
-        non_negative("fit.refine_threshold_m", fit.refine_threshold_m)?;
-        non_negative("fit.min_cone_apex_m", fit.min_cone_apex_m)?;
-        if fit.min_points < 7 {
-            return Err(bad("fit.min_points", "must be at least 7 (the cone has 6 parameters)"));
-        }
-        if fit.max_iterations == 0 {
-            return Err(bad("fit.max_iterations", "must be at least 1"));
-        }
-        positive("fit.tolerance_m", fit.tolerance_m)?;
-        positive("fit.cold_step_m", fit.cold_step_m)?;
-        positive("fit.warm_step_m", fit.warm_step_m)?;
-        positive("fit.refine_step_m", fit.refine_step_m)?;
-        if fit.coarse_subsample == 0 {
-            return Err(bad("fit.coarse_subsample", "must be at least 1"));
-        }
-        if !(0.0..=1.0).contains(&fit.min_inlier_fraction) {
-            return Err(bad("fit.min_inlier_fraction", "must lie in [0, 1]"));
-        }
-        if fit.min_theta_sectors > 8 {
-            return Err(bad("fit.min_theta_sectors", "must be at most 8"));
-        }
-        positive("fit.min_radius_m", fit.min_radius_m)?;
-        positive("fit.max_radius_m", fit.max_radius_m)?;
         if fit.min_radius_m >= fit.max_radius_m {
-            return Err(bad("fit.min_radius_m", "must be below fit.max_radius_m"));
-        }
-        if !(fit.max_tilt_deg > 0.0 && fit.max_tilt_deg < 90.0) {
-            return Err(bad("fit.max_tilt_deg", "must lie in (0, 90)"));
-        }
-        let l = &self.landmarks;
-        positive("landmarks.deviation_threshold_m", l.deviation_threshold_m)?;
-        if l.min_blob_pixels == 0 {
-            return Err(bad("landmarks.min_blob_pixels", "must be at least 1"));
-        }
-        non_negative("landmarks.min_area_m2", l.min_area_m2)?;
-        non_negative("landmarks.min_adjacent_edge_m", l.min_adjacent_edge_m)?;
-        positive("landmarks.max_internal_edge_m", l.max_internal_edge_m)?;
-        non_negative("landmarks.min_edge_ratio", l.min_edge_ratio)?;
-        non_negative("landmarks.theta_band_m", l.theta_band_m)?;
-        let t = &self.tracking;
-        positive("tracking.gate_distance_m", t.gate_distance_m)?;
-        positive("tracking.gate_angle_deg", t.gate_angle_deg)?;
-        if t.confirm_frames == 0 {
-            return Err(bad("tracking.confirm_frames", "must be at least 1"));
-        }
-        if t.prediction_window_frames == 0 {
-            return Err(bad("tracking.prediction_window_frames", "must be at least 1"));
+            // Reported where the file sets the minimum, else the maximum
+            // (`line_of` gives the `[fit]` table's line for a key the file
+            // does not set).
+            let field = if line_of("fit.min_radius_m") == line_of("fit") { "fit.max_radius_m" } else { "fit.min_radius_m" };
+            return Err(bad(
+                field,
+                format!("fit.min_radius_m = {} must be below fit.max_radius_m = {}", fmt_num(fit.min_radius_m), fmt_num(fit.max_radius_m)),
+            ));
         }
         Ok(())
+    }
+}
+
+/// Recursively replaces `base`'s entries by `over`'s (tables merged key by
+/// key, everything else replaced).
+fn merge(base: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
     }
 }
 
@@ -503,10 +573,31 @@ mod tests {
     fn invalid_values_are_rejected_with_the_field() {
         let text = "[gating]\nfit_subsample = 0\n";
         let e = NavConfig::from_toml_str(text, Path::new("a.toml")).unwrap_err().to_string();
-        assert_eq!(e, "a.toml: gating.fit_subsample: must be at least 1");
+        assert_eq!(e, "a.toml:2: gating.fit_subsample: 0 is out of range; valid: [1, 1000] points");
         let mut c = NavConfig::default();
         c.fit.outlier_threshold_m = -0.1;
         let e = c.validate().unwrap_err().to_string();
-        assert!(e.contains("fit.outlier_threshold_m: -0.1 must be a positive"), "{e}");
+        assert_eq!(e, "<built-in>: fit.outlier_threshold_m: -0.1 is out of range; valid: (0, 10] m");
+    }
+
+    #[test]
+    fn a_file_over_a_base_keeps_the_base_where_it_is_silent() {
+        let text = "[fit]\nmin_points = 200\n";
+        let c = NavConfig::from_toml_str_over(text, Path::new("a.toml"), &NavConfig::counts()).unwrap();
+        assert_eq!(c.gating.amplitude_per_count, 1.0);
+        assert_eq!(c.fit.min_points, 200);
+        let c = NavConfig::from_toml_str_over("[gating]\namplitude_per_count = 1e-5\n", Path::new("a.toml"), &NavConfig::counts()).unwrap();
+        assert_eq!(c, NavConfig::default());
+        // Errors keep their line over a base too.
+        let e = NavConfig::from_toml_str_over("\n[fit]\nmin_pionts = 3\n", Path::new("a.toml"), &NavConfig::counts()).unwrap_err();
+        assert!(e.to_string().contains("line 3"), "{e}");
+    }
+
+    #[test]
+    fn an_empty_radius_range_is_named_where_the_file_sets_it() {
+        let e = NavConfig::from_toml_str("[fit]\nmax_radius_m = 0.04\n", Path::new("a.toml")).unwrap_err().to_string();
+        assert_eq!(e, "a.toml:2: fit.max_radius_m: fit.min_radius_m = 0.05 must be below fit.max_radius_m = 0.04");
+        let e = NavConfig::from_toml_str("[fit]\n\nmin_radius_m = 2.0\n", Path::new("a.toml")).unwrap_err().to_string();
+        assert_eq!(e, "a.toml:3: fit.min_radius_m: fit.min_radius_m = 2 must be below fit.max_radius_m = 1");
     }
 }

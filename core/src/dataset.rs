@@ -9,11 +9,35 @@
 //!
 //! `dataset.json` is written last, so a folder without it is not a dataset.
 //! Readers reject a different `format` and a newer major `version`.
+//!
+//! [`Dataset::open`] checks the file before anything reads a frame. Every
+//! error names `dataset.json`, the line and the field (its path in the
+//! file, `camera.fx`, `frames[3].time_s`): a syntax error (JSON has no NaN:
+//! `NaN` or `1e999` is one), a missing field or one of the wrong type
+//! (`null` where a number must be), another `format` or a newer `version`,
+//! and a camera value outside its valid range:
+//!
+//! | field                         | valid                    | unit |
+//! |-------------------------------|--------------------------|------|
+//! | `camera.width`, `camera.height` | [1, 16384]             | pixels |
+//! | `camera.fx`, `camera.fy`      | (0, 1e6]                 | pixels |
+//! | `camera.cx`                   | [-width, 2 width]        | pixels |
+//! | `camera.cy`                   | [-height, 2 height]      | pixels |
+//! | `camera.distortion.*`         | [-1000, 1000]            | |
+//! | `camera.modulation_hz`        | [1e3, 1e11]              | Hz |
+//! | `camera.ambiguity_range_m`    | (0, 1e6]                 | m |
+//! | `camera.electrons_per_count`  | (0, 1e9] where present   | electrons per count |
+//! | `frames[i].time_s`            | finite                   | s |
+//!
+//! [`Dataset::frame`] names the frame's EXR file in every error, with its
+//! place in `dataset.json`: a missing file, one that does not read, and a
+//! frame whose size is not the camera's.
 
 use crate::camera::{CameraModel, Distortion};
 use crate::error::{CoreError, Result};
 use crate::frame::Frame;
 use crate::pipe::PipeAxis;
+use crate::tomldoc::{Limit, fmt_num};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -182,20 +206,12 @@ pub struct Dataset {
 }
 
 impl Dataset {
-    /// Opens `dir/dataset.json` and checks format and version.
+    /// Opens `dir/dataset.json`: checks format and version, then the
+    /// schema and the camera (module docs).
     pub fn open(dir: &Path) -> Result<Dataset> {
         let path = dir.join("dataset.json");
         let text = std::fs::read_to_string(&path).map_err(|e| CoreError::io(&path, e))?;
-        let meta: DatasetMeta = serde_json::from_str(&text).map_err(|e| CoreError::Json { path: path.clone(), message: e.to_string() })?;
-        if meta.format != FORMAT {
-            return Err(CoreError::Invalid { path, message: format!("format is {:?}, expected {FORMAT:?}", meta.format) });
-        }
-        if meta.version > VERSION {
-            return Err(CoreError::Invalid {
-                path,
-                message: format!("version {} is newer than this build reads (up to {VERSION})", meta.version),
-            });
-        }
+        let meta = parse_meta(&text, &path)?;
         Ok(Dataset { dir: dir.to_path_buf(), meta })
     }
 
@@ -207,16 +223,269 @@ impl Dataset {
         self.meta.frames.is_empty()
     }
 
-    /// Reads frame `i` (position in `frames`, not its `index`).
+    /// The path of frame `i`'s EXR (position in `frames`, not its
+    /// `index`).
+    pub fn frame_path(&self, i: usize) -> Option<PathBuf> {
+        self.meta.frames.get(i).map(|m| self.dir.join(&m.file))
+    }
+
+    /// Reads frame `i` (position in `frames`, not its `index`) and checks
+    /// that it has the camera's size. Errors name the EXR file and its
+    /// entry in `dataset.json`.
     pub fn frame(&self, i: usize) -> Result<Frame> {
+        let json = self.dir.join("dataset.json");
         let meta = self.meta.frames.get(i).ok_or_else(|| CoreError::Invalid {
-            path: self.dir.join("dataset.json"),
+            path: json.clone(),
             message: format!("frame {i} out of range (dataset has {})", self.len()),
         })?;
-        Frame::read_exr(&self.dir.join(&meta.file))
+        let path = self.dir.join(&meta.file);
+        let entry = || format!("frames[{i}].file = {:?} in {}", meta.file, json.display());
+        if !path.is_file() {
+            return Err(CoreError::NotFound { path, message: format!("no such frame file ({})", entry()) });
+        }
+        let frame = Frame::read_exr(&path).map_err(|e| e.in_file(&path))?;
+        let cam = &self.meta.camera;
+        if (frame.width, frame.height) != (cam.width, cam.height) {
+            return Err(CoreError::Invalid {
+                path,
+                message: format!(
+                    "frame is {} x {} pixels, but the camera in {} is {} x {} ({})",
+                    frame.width,
+                    frame.height,
+                    json.display(),
+                    cam.width,
+                    cam.height,
+                    entry()
+                ),
+            });
+        }
+        Ok(frame)
     }
 
     pub fn camera(&self) -> CameraModel {
         self.meta.camera.model()
+    }
+}
+
+/// Parses and checks the text of a `dataset.json`; `path` names it in
+/// errors.
+pub fn parse_meta(text: &str, path: &Path) -> Result<DatasetMeta> {
+    let at = |field: &str, message: String| CoreError::Field {
+        path: path.to_path_buf(),
+        line: json_line_of(text, field),
+        field: field.to_string(),
+        message,
+    };
+    // Syntax first, then format and version (another format need not have
+    // this schema), then the schema with the line of what does not fit.
+    let value: serde_json::Value = serde_json::from_str(text).map_err(|e| json_error(text, path, &e))?;
+    match value.get("format") {
+        Some(serde_json::Value::String(f)) if f == FORMAT => {}
+        Some(f) => return Err(at("format", format!("{f} is not {FORMAT:?}: not a tofpipe dataset"))),
+        None => {
+            return Err(CoreError::Field {
+                path: path.to_path_buf(),
+                line: None,
+                field: "format".into(),
+                message: format!("missing: not a tofpipe dataset (expected \"format\": {FORMAT:?})"),
+            });
+        }
+    }
+    match value.get("version").and_then(|v| v.as_u64()) {
+        Some(v) if v <= VERSION as u64 => {}
+        Some(v) => return Err(at("version", format!("{v} is newer than this build reads (up to {VERSION})"))),
+        None => {
+            let shown = value.get("version").map_or("missing".to_string(), |v| format!("{v} is not a version number"));
+            return Err(at("version", format!("{shown} (expected a whole number up to {VERSION})")));
+        }
+    }
+    let meta: DatasetMeta = serde_json::from_str(text).map_err(|e| json_error(text, path, &e))?;
+    check_camera(&meta.camera).map_err(|(field, message)| at(&format!("camera.{field}"), message))?;
+    for (i, f) in meta.frames.iter().enumerate() {
+        if !f.time_s.is_finite() {
+            return Err(at(&format!("frames[{i}].time_s"), format!("{} is not a finite number", fmt_num(f.time_s))));
+        }
+    }
+    Ok(meta)
+}
+
+/// The ranges of the camera values of `dataset.json` that are not the
+/// camera model's own (those are [`CameraModel::validate`]'s, shared with
+/// the camera profiles that write them).
+pub const CAMERA_LIMITS: &[Limit] = &[
+    Limit::new("camera.modulation_hz", 1e3, 1e11, "Hz"),
+    Limit::above("camera.ambiguity_range_m", 0.0, 1e6, "m"),
+    Limit::above("camera.electrons_per_count", 0.0, 1e9, "electrons per count"),
+];
+
+/// The camera checks of the module table: `(field, message)` of the first
+/// value out of range. The camera model is checked by the same code that
+/// checks a camera profile before it renders, so a dataset that `render`
+/// writes always passes.
+fn check_camera(c: &CameraInfo) -> std::result::Result<(), (String, String)> {
+    let limit = |path: &str| CAMERA_LIMITS.iter().find(|l| l.path == path).copied();
+    let mut values = vec![("camera.modulation_hz", c.modulation_hz), ("camera.ambiguity_range_m", c.ambiguity_range_m)];
+    if let Some(e) = c.electrons_per_count {
+        values.push(("camera.electrons_per_count", e));
+    }
+    for (path, v) in values {
+        if let Some(l) = limit(path) {
+            l.check(path.trim_start_matches("camera."), v).map_err(|e| (e.field, e.message))?;
+        }
+    }
+    c.model().validate_fields().map_err(|e| (e.field, e.message))
+}
+
+/// A serde_json error as a [`CoreError::Field`] with the line and the path
+/// of the field it occurred in.
+fn json_error(text: &str, path: &Path, e: &serde_json::Error) -> CoreError {
+    let full = e.to_string();
+    if e.line() == 0 {
+        return CoreError::Json { path: path.to_path_buf(), message: full };
+    }
+    let message = full.strip_suffix(&format!(" at line {} column {}", e.line(), e.column())).unwrap_or(&full).to_string();
+    let offset = text.split_inclusive('\n').take(e.line() - 1).map(str::len).sum::<usize>() + e.column().saturating_sub(1);
+    CoreError::Field {
+        path: path.to_path_buf(),
+        line: Some(e.line()),
+        field: json_path_at(text, offset),
+        message: format!("{message} (column {})", e.column()),
+    }
+}
+
+/// Walks a JSON text (syntax errors tolerated) and calls `visit(offset,
+/// path, start)` where each value starts (`start`) and where each object
+/// or array ends, with the value's path (`camera.fx`, `frames[2]`; "" for
+/// the top level). Stops when `visit` returns false.
+fn walk_json(text: &str, mut visit: impl FnMut(usize, &str, bool) -> bool) {
+    struct Open {
+        path: String,
+        object: bool,
+        key: Option<String>,
+        expect_key: bool,
+        index: usize,
+    }
+    let join = |p: &str, k: &str| if p.is_empty() { k.to_string() } else { format!("{p}.{k}") };
+    let child = |stack: &[Open]| -> String {
+        match stack.last() {
+            None => String::new(),
+            Some(o) if o.object => join(&o.path, o.key.as_deref().unwrap_or("")),
+            Some(o) => format!("{}[{}]", o.path, o.index),
+        }
+    };
+    let b = text.as_bytes();
+    let mut stack: Vec<Open> = Vec::new();
+    let mut i = 0;
+    while i < b.len() {
+        match b[i] {
+            b' ' | b'\t' | b'\r' | b'\n' | b':' => i += 1,
+            b'"' => {
+                let start = i;
+                i += 1;
+                let mut s = Vec::new();
+                while i < b.len() && b[i] != b'"' {
+                    if b[i] == b'\\' {
+                        i += 1;
+                    }
+                    if i < b.len() {
+                        s.push(b[i]);
+                    }
+                    i += 1;
+                }
+                i += 1;
+                match stack.last_mut() {
+                    Some(o) if o.object && o.expect_key => {
+                        o.key = Some(String::from_utf8_lossy(&s).into_owned());
+                        o.expect_key = false;
+                    }
+                    _ => {
+                        if !visit(start, &child(&stack), true) {
+                            return;
+                        }
+                    }
+                }
+            }
+            c @ (b'{' | b'[') => {
+                let path = child(&stack);
+                if !visit(i, &path, true) {
+                    return;
+                }
+                stack.push(Open { path, object: c == b'{', key: None, expect_key: c == b'{', index: 0 });
+                i += 1;
+            }
+            b'}' | b']' => {
+                if let Some(o) = stack.pop()
+                    && !visit(i, &o.path, false)
+                {
+                    return;
+                }
+                i += 1;
+            }
+            b',' => {
+                if let Some(o) = stack.last_mut() {
+                    if o.object {
+                        o.key = None;
+                        o.expect_key = true;
+                    } else {
+                        o.index += 1;
+                    }
+                }
+                i += 1;
+            }
+            _ => {
+                if !visit(i, &child(&stack), true) {
+                    return;
+                }
+                while i < b.len() && !matches!(b[i], b' ' | b'\t' | b'\r' | b'\n' | b',' | b'}' | b']' | b':' | b'"') {
+                    i += 1;
+                }
+            }
+        }
+    }
+}
+
+/// The path of the JSON value at byte `offset` (the innermost value that
+/// starts, or object that ends, at or before it).
+fn json_path_at(text: &str, offset: usize) -> String {
+    let mut found = String::new();
+    walk_json(text, |at, path, _| {
+        if at > offset {
+            return false;
+        }
+        found = path.to_string();
+        true
+    });
+    found
+}
+
+/// The 1-based line where the JSON value at `field` starts, if the text
+/// has it.
+fn json_line_of(text: &str, field: &str) -> Option<usize> {
+    let mut found = None;
+    walk_json(text, |at, path, start| {
+        if start && path == field {
+            found = Some(at);
+            return false;
+        }
+        true
+    });
+    found.map(|at| text.as_bytes()[..at].iter().filter(|&&b| b == b'\n').count() + 1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn json_paths_and_lines() {
+        let text = "{\n  \"a\": 1,\n  \"cam\": {\"fx\": null, \"d\": {\"k\": 2}},\n  \"frames\": [{\"t\": 0}, {\"t\": NaN}]\n}\n";
+        assert_eq!(json_line_of(text, "a"), Some(2));
+        assert_eq!(json_line_of(text, "cam.d.k"), Some(3));
+        assert_eq!(json_line_of(text, "frames[1].t"), Some(4));
+        assert_eq!(json_line_of(text, "frames[2]"), None);
+        let at = |needle: &str| text.find(needle).unwrap();
+        assert_eq!(json_path_at(text, at("null") + 3), "cam.fx");
+        assert_eq!(json_path_at(text, at("NaN")), "frames[1].t");
+        assert_eq!(json_path_at(text, at("}},") + 1), "cam");
     }
 }

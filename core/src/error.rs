@@ -1,6 +1,6 @@
 //! The error type of `tofpipe-core`.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Everything that can go wrong in `tofpipe-core`.
 #[derive(Debug, thiserror::Error)]
@@ -38,11 +38,77 @@ pub enum CoreError {
     /// A MESA text export that does not have the expected layout.
     #[error("{path}:{line}: {message}")]
     Mesa { path: PathBuf, line: usize, message: String },
+    /// A field of a file (a navigation configuration, `dataset.json`) that
+    /// does not parse or holds a value out of its valid range. `field` is
+    /// the field's path in the file (`fit.outlier_threshold_m`,
+    /// `frames[3].time_s`); `line` is the 1-based line that sets it, `None`
+    /// where the file does not (a default, or a configuration made in
+    /// code).
+    #[error("{}", located(path, *line, field, message))]
+    Field { path: PathBuf, line: Option<usize>, field: String, message: String },
+    /// A frame file lacks a channel that is needed; `available` lists the
+    /// channels it has.
+    #[error("{path}: no channel `{channel}` ({})", channel_list(available))]
+    FrameChannel { path: PathBuf, channel: String, available: Vec<String> },
+    /// A file or folder that must exist does not.
+    #[error("{path}: {message}")]
+    NotFound { path: PathBuf, message: String },
+    /// An error about the contents of a file, from code that does not know
+    /// the file (a frame's size, a camera estimated from it).
+    #[error("{path}: {source}")]
+    InFile {
+        path: PathBuf,
+        #[source]
+        source: Box<CoreError>,
+    },
+}
+
+fn located(path: &Path, line: Option<usize>, field: &str, message: &str) -> String {
+    let mut s = path.display().to_string();
+    if let Some(l) = line {
+        s.push_str(&format!(":{l}"));
+    }
+    s.push_str(": ");
+    if !field.is_empty() {
+        s.push_str(field);
+        s.push_str(": ");
+    }
+    s.push_str(message);
+    s
+}
+
+fn channel_list(available: &[String]) -> String {
+    if available.is_empty() { "the file has no channels".to_string() } else { format!("the file has: {}", available.join(", ")) }
 }
 
 impl CoreError {
     pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         CoreError::Io { path: path.into(), source }
+    }
+
+    /// The file the error names, if it names one.
+    pub fn path(&self) -> Option<&Path> {
+        match self {
+            CoreError::Io { path, .. }
+            | CoreError::Exr { path, .. }
+            | CoreError::Json { path, .. }
+            | CoreError::Invalid { path, .. }
+            | CoreError::Config { path, .. }
+            | CoreError::Mesa { path, .. }
+            | CoreError::Field { path, .. }
+            | CoreError::FrameChannel { path, .. }
+            | CoreError::NotFound { path, .. }
+            | CoreError::InFile { path, .. } => Some(path),
+            CoreError::MissingChannel(_) | CoreError::SizeMismatch { .. } | CoreError::Camera(_) => None,
+        }
+    }
+
+    /// The error with `path` named: unchanged if it already names a file,
+    /// else wrapped in [`CoreError::InFile`]. A missing channel becomes
+    /// [`CoreError::FrameChannel`] only where the caller has the frame (see
+    /// [`crate::recording::require_channels`]).
+    pub fn in_file(self, path: &Path) -> CoreError {
+        if self.path().is_some() { self } else { CoreError::InFile { path: path.to_path_buf(), source: Box::new(self) } }
     }
 }
 

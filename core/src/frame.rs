@@ -120,21 +120,84 @@ impl Frame {
     /// Reads a frame written by [`Frame::write_exr`] (or any scan-line or
     /// tiled EXR whose first layer holds f32, f16 or u32 channels).
     pub fn read_exr(path: &Path) -> Result<Frame> {
+        let file = std::fs::File::open(path).map_err(|e| CoreError::io(path, e))?;
+        Self::read_exr_from(std::io::BufReader::new(file), path)
+    }
+
+    /// Reads a frame from the bytes of an EXR file held in memory, as
+    /// [`Frame::read_exr`] does from a file; errors name `<memory>`.
+    pub fn read_exr_bytes(bytes: &[u8]) -> Result<Frame> {
+        Self::read_exr_from(std::io::Cursor::new(bytes), Path::new("<memory>"))
+    }
+
+    /// The reader behind [`Frame::read_exr`] and [`Frame::read_exr_bytes`];
+    /// `path` names the source in errors. The header is checked before any
+    /// pixel buffer is allocated: a header can claim any image size in a
+    /// few bytes, and the EXR reader allocates every layer it describes.
+    fn read_exr_from(reader: impl std::io::Read + std::io::Seek, path: &Path) -> Result<Frame> {
         use exr::prelude::*;
-        let image =
-            read_first_flat_layer_from_file(path).map_err(|e| CoreError::Exr { path: path.to_path_buf(), message: e.to_string() })?;
+        let exr_err = |e: exr::error::Error| CoreError::Exr { path: path.to_path_buf(), message: e.to_string() };
+        let chunks = exr::block::read(reader, false).map_err(exr_err)?;
+        check_exr_size(chunks.headers(), path)?;
+        let image = read()
+            .no_deep_data()
+            .largest_resolution_level()
+            .all_channels()
+            .first_valid_layer()
+            .all_attributes()
+            .from_chunks(chunks)
+            .map_err(exr_err)?;
         let size = image.layer_data.size;
         let mut frame = Frame::new(size.width(), size.height());
-        for ch in image.layer_data.channel_data.list.iter() {
-            let data: Vec<f32> = match &ch.sample_data {
-                FlatSamples::F32(v) => v.clone(),
+        for ch in image.layer_data.channel_data.list {
+            let data: Vec<f32> = match ch.sample_data {
+                FlatSamples::F32(v) => v,
                 FlatSamples::F16(v) => v.iter().map(|x| x.to_f32()).collect(),
                 FlatSamples::U32(v) => v.iter().map(|&x| x as f32).collect(),
             };
+            if data.len() != frame.width * frame.height {
+                return Err(CoreError::Invalid {
+                    path: path.to_path_buf(),
+                    message: format!(
+                        "EXR channel `{}` holds {} samples, not one per pixel of the {} x {} image",
+                        ch.name,
+                        data.len(),
+                        frame.width,
+                        frame.height
+                    ),
+                });
+            }
             frame.insert(&ch.name.to_string(), data)?;
         }
         Ok(frame)
     }
+}
+
+/// The most samples (pixels times channels, all layers of a file together)
+/// an EXR may hold to be read as a frame: 64 Mi, 256 MiB as f32. A ToF
+/// frame holds some 25 000 pixels times 10 to 20 channels.
+pub const MAX_EXR_SAMPLES: usize = 1 << 26;
+
+/// Rejects an EXR whose layers together hold more than [`MAX_EXR_SAMPLES`]
+/// samples, naming the file and the layer that passes the limit.
+fn check_exr_size(headers: &[exr::meta::header::Header], path: &Path) -> Result<()> {
+    let mut total: usize = 0;
+    for (i, h) in headers.iter().enumerate() {
+        let (w, ht, n) = (h.layer_size.width(), h.layer_size.height(), h.channels.list.len());
+        let samples = w.checked_mul(ht).and_then(|p| p.checked_mul(n)).unwrap_or(usize::MAX);
+        total = total.saturating_add(samples);
+        if total > MAX_EXR_SAMPLES {
+            let name = h.own_attributes.layer_name.as_ref().map_or_else(|| format!("layer {i}"), |n| format!("layer {i} `{n}`"));
+            let before = if i == 0 || samples > MAX_EXR_SAMPLES { String::new() } else { " (with the layers before it)".to_string() };
+            return Err(CoreError::Invalid {
+                path: path.to_path_buf(),
+                message: format!(
+                    "EXR {name} is {w} x {ht} pixels with {n} channels{before}: more than the {MAX_EXR_SAMPLES} samples a frame may hold"
+                ),
+            });
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -157,6 +220,61 @@ mod tests {
         assert!(g.channel("gt.normal.X").unwrap().iter().all(|x| x.is_nan()));
         assert_eq!(g.at("gt.label", 4, 2), Some(2.0));
         assert!(matches!(g.channel("tap0"), Err(CoreError::MissingChannel(_))));
+    }
+
+    /// The bytes of a small EXR written by `write_exr`, with its data window
+    /// widened to `width` pixels in the header alone (as a corrupt or
+    /// hostile file can).
+    fn exr_claiming_width(width: i32) -> Vec<u8> {
+        let dir = tempfile::tempdir().unwrap();
+        let mut f = Frame::new(4, 3);
+        f.insert("range", vec![1.5; 12]).unwrap();
+        let p = dir.path().join("f.exr");
+        f.write_exr(&p).unwrap();
+        let mut bytes = std::fs::read(&p).unwrap();
+        let key = b"dataWindow\0box2i\0\x10\0\0\0";
+        let at = bytes.windows(key.len()).position(|w| w == key).unwrap() + key.len();
+        // box2i: xmin, ymin, xmax, ymax.
+        bytes[at + 8..at + 12].copy_from_slice(&(width - 1).to_le_bytes());
+        bytes
+    }
+
+    #[test]
+    fn exr_bytes_read_like_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut f = Frame::new(3, 2);
+        f.insert("amplitude", vec![7.0, 8.0, 9.0, 1.0, 2.0, 3.0]).unwrap();
+        let p = dir.path().join("f.exr");
+        f.write_exr(&p).unwrap();
+        assert_eq!(Frame::read_exr_bytes(&std::fs::read(&p).unwrap()).unwrap(), f);
+        let e = Frame::read_exr_bytes(b"not an exr").unwrap_err().to_string();
+        assert!(e.starts_with("<memory>: EXR error: "), "{e}");
+        let e = Frame::read_exr(&dir.path().join("missing.exr")).unwrap_err().to_string();
+        assert!(e.starts_with(&format!("{}: ", dir.path().join("missing.exr").display())), "{e}");
+    }
+
+    /// Found by the `exr` fuzz target: a header claiming a data window of
+    /// 721 million by 6 pixels made the reader allocate 17 GB. The size is
+    /// now checked against the limit before any pixel buffer is allocated.
+    #[test]
+    fn oversized_exr_header_is_rejected_before_allocating() {
+        let width = (MAX_EXR_SAMPLES / 3 + 1) as i32;
+        let e = Frame::read_exr_bytes(&exr_claiming_width(width)).unwrap_err();
+        assert!(matches!(e, CoreError::Invalid { .. }), "{e:?}");
+        let msg = e.to_string();
+        assert_eq!(
+            msg,
+            format!(
+                "<memory>: EXR layer 0 is {width} x 3 pixels with 1 channels: more than the {MAX_EXR_SAMPLES} samples a frame may hold"
+            )
+        );
+        // The width of the fuzzer's input.
+        let e = Frame::read_exr_bytes(&exr_claiming_width(721_420_296)).unwrap_err().to_string();
+        assert!(e.contains("721420296 x 3 pixels with 1 channels"), "{e}");
+        // Widening within the limit is no size error (the blocks then do not
+        // match the header, which the EXR reader reports or fills in).
+        let e = Frame::read_exr_bytes(&exr_claiming_width(64)).map(|f| f.width);
+        assert!(!matches!(e, Err(CoreError::Invalid { .. })), "{e:?}");
     }
 
     #[test]

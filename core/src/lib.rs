@@ -14,9 +14,14 @@
 //!   jump-edge filter (seed 003 section II.C).
 //! * [`fit`]: M-SAC cylinder/cone fit by Nelder-Mead (seed 000 section 3.1).
 //! * [`nav`]: deviation image, blobs, landmarks and the per-frame
-//!   [`nav::Navigator`]; [`nav::navigate_dataset`] and [`nav::write_run`].
+//!   [`nav::Navigator`]; [`nav::navigate`], [`nav::navigate_dataset`] and
+//!   [`nav::write_run`].
 //! * [`track`]: landmark tracking and approach speed (seed 000 section 3.3).
 //! * [`mesa`]: reader for MESA SwissRanger text exports.
+//! * [`recording`]: a folder of frames of either kind (dataset or MESA
+//!   exports) as one [`recording::FrameSource`] the navigator runs on.
+//! * [`testdata`]: where tests find the measured data beside the checkout,
+//!   and whether its absence skips or fails them.
 //! * [`synth`]: analytic pipe/branch frames for tests and benchmarks.
 //!
 //! `core` never depends on the simulator.
@@ -32,11 +37,15 @@ pub mod fsutil;
 pub mod mesa;
 pub mod nav;
 pub mod pipe;
+pub mod recording;
 pub mod synth;
+pub mod testdata;
+pub mod tomldoc;
 pub mod track;
 
 pub use camera::{CameraModel, Distortion};
 pub use config::NavConfig;
 pub use error::CoreError;
 pub use frame::Frame;
-pub use nav::{NavRun, Navigator, navigate_dataset, write_run};
+pub use nav::{NavRun, Navigator, navigate, navigate_dataset, write_run};
+pub use recording::{FrameSource, Recording};

@@ -38,6 +38,9 @@
 //!    diameter beyond the opening, while `A` is the opening's near edge.
 //!    `r_m` is the measured point's distance from the axis.
 //! 7. Tracking ([`crate::track`]).
+//!
+//! [`navigate`] runs the pipeline over any [`FrameSource`]: a dataset or a
+//! folder of MESA exports ([`crate::recording::Recording`]).
 
 use crate::camera::CameraModel;
 use crate::config::NavConfig;
@@ -47,6 +50,7 @@ use crate::filters::{JumpEdgeFilter, NEIGHBOURS, median_of_least_span, valid_ran
 use crate::fit::{Fit, FitFailure, FitPoints, FitSettings, Loss, ModelKind, PipeModel, fit};
 use crate::frame::{Frame, channels};
 use crate::fsutil::write_json_atomic;
+use crate::recording::{FrameSource, NAV_CHANNELS, require_channels};
 use crate::track::{Track, Tracker};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
@@ -714,20 +718,31 @@ pub struct FrameOutput {
 
 /// Runs the navigator over every frame of a dataset, in order.
 pub fn navigate_dataset(ds: &Dataset, cfg: &NavConfig) -> Result<NavRun> {
-    navigate_dataset_with(ds, cfg, false)
+    navigate(ds, cfg, false)
 }
 
 /// As [`navigate_dataset`], keeping each frame's deviation image when
 /// `keep_deviation` (for [`write_run`] with `debug`).
 pub fn navigate_dataset_with(ds: &Dataset, cfg: &NavConfig, keep_deviation: bool) -> Result<NavRun> {
-    let mut nav = Navigator::new(&ds.camera(), cfg.clone())?;
+    navigate(ds, cfg, keep_deviation)
+}
+
+/// Runs the navigator over every frame of `source` (a dataset, a MESA
+/// folder, any [`FrameSource`]), in order, keeping each frame's deviation
+/// image when `keep_deviation`. Every frame must hold the channels of
+/// [`crate::recording::NAV_CHANNELS`]; an error reading or using a frame
+/// names its file.
+pub fn navigate(source: &dyn FrameSource, cfg: &NavConfig, keep_deviation: bool) -> Result<NavRun> {
+    let mut nav = source.navigator(cfg.clone())?;
     nav.keep_debug_images(keep_deviation);
     let mut run = NavRun::default();
-    for (i, meta) in ds.meta.frames.iter().enumerate() {
-        let frame = ds.frame(i)?;
-        let out = nav.process(&frame, meta.index, meta.time_s)?;
+    for i in 0..source.len() {
+        let Some(info) = source.frame_info(i) else { break };
+        let frame = source.read_frame(i)?;
+        require_channels(&frame, &info.path, &NAV_CHANNELS)?;
+        let out = nav.process(&frame, info.index, info.time_s).map_err(|e| e.in_file(&info.path))?;
         if let Some(d) = out.debug {
-            run.deviation_images.push((meta.index, d));
+            run.deviation_images.push((info.index, d));
         }
         run.detections.push(out.detections);
     }

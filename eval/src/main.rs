@@ -5,6 +5,9 @@ use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use tofpipe_sim::SimError;
 use tofpipe_sim::output::{RenderOptions, render_dataset};
 
 mod bench;
@@ -173,15 +176,52 @@ fn progress_bar(len: usize, what: &str) -> ProgressBar {
     bar
 }
 
+/// Set by the first SIGINT, SIGTERM or SIGHUP: renders stop starting
+/// frames, remove their partial folder and exit with status 130.
+static INTERRUPTED: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
+
+/// Exit status after an interrupt (128 + SIGINT, as shells report it).
+const EXIT_INTERRUPTED: u8 = 130;
+
+/// Installs the handler once: the first signal asks the render to stop and
+/// clean up; a second one exits at once (the next render to the same --out
+/// removes what is left).
+fn interrupt_flag() -> Arc<AtomicBool> {
+    INTERRUPTED
+        .get_or_init(|| {
+            let flag = Arc::new(AtomicBool::new(false));
+            let f = flag.clone();
+            let _ = ctrlc::set_handler(move || {
+                if f.swap(true, Ordering::SeqCst) {
+                    std::process::exit(EXIT_INTERRUPTED.into());
+                }
+                eprintln!("\ninterrupted: finishing the frames in flight and removing the partial dataset (again to quit at once)");
+            });
+            flag
+        })
+        .clone()
+}
+
 fn render(opts: &RenderOptions) -> Result<String, String> {
     let bar = progress_bar(0, "render");
     let t0 = std::time::Instant::now();
-    let summary = render_dataset(opts, &|done, total| {
+    let opts = RenderOptions { cancel: Some(interrupt_flag()), ..opts.clone() };
+    let summary = render_dataset(&opts, &|done, total| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
-    })
-    .map_err(|e| e.to_string())?;
+    });
     bar.finish_and_clear();
+    let summary = match summary {
+        Ok(s) => s,
+        Err(e @ SimError::Interrupted { .. }) => {
+            eprintln!("error: {e}");
+            std::process::exit(EXIT_INTERRUPTED.into());
+        }
+        Err(e) => return Err(e.to_string()),
+    };
+    for n in &summary.notes {
+        eprintln!("note: {n}");
+    }
     Ok(format!(
         "wrote {} frames (seed {}) to {} ({:.1} MB) in {:.2} s:\n  {}/dataset.json\n  {}/frames/000000.exr ..\n  {}/preview/000000_range.png, _amplitude.png ..",
         summary.frames,
@@ -198,12 +238,12 @@ fn render(opts: &RenderOptions) -> Result<String, String> {
 fn run(cli: Cli) -> Result<String, String> {
     match cli.command {
         Command::Render { scene, out, camera, frames, seed, sets, no_preview } => {
-            render(&RenderOptions { scene, out, camera, sets, frames, seed, previews: !no_preview })
+            render(&RenderOptions { scene, out, camera, sets, frames, seed, previews: !no_preview, cancel: None })
         }
         Command::Demo { out, camera } => {
             let scene = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes/network.toml");
             let scene = if scene.exists() { scene } else { PathBuf::from("scenes/network.toml") };
-            render(&RenderOptions { scene, out, camera, sets: Vec::new(), frames: None, seed: None, previews: true })
+            render(&RenderOptions { scene, out, camera, sets: Vec::new(), frames: None, seed: None, previews: true, cancel: None })
         }
         Command::Mesh { scene, out, segments } => {
             let s = tofpipe_sim::scene::Scene::load(&scene).map_err(|e| e.to_string())?;

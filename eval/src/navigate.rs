@@ -1,27 +1,48 @@
-//! `tofpipe navigate --data DATASET --out RUN [--config FILE] [--debug]`:
-//! runs the navigation library (`tofpipe_core::nav`) over a dataset and
+//! `tofpipe navigate --data DIR --out RUN [--config FILE] [--debug]`:
+//! runs the navigation library (`tofpipe_core::nav`) over a recording and
 //! writes `RUN/detections.json`, `RUN/tracks.json` and, with `--debug`,
 //! `RUN/deviation/NNNNNN.exr`.
+//!
+//! `DIR` is a tofpipe dataset (a folder with `dataset.json`) or a folder of
+//! MESA `.dat` exports (`tofpipe_core::recording`). The configuration
+//! starts from the recording's default, [`FrameSource::default_config`]:
+//! the seed's values with the simulator's amplitude scaling for a dataset,
+//! the seed's raw-count gates for a MESA folder; `--config FILE` changes
+//! what the file sets and keeps the rest. The configuration and the
+//! recording are checked before any frame is read, and nothing is written
+//! unless every frame was navigated.
 
 use std::path::Path;
 use tofpipe_core::config::NavConfig;
-use tofpipe_core::dataset::Dataset;
-use tofpipe_core::nav::{navigate_dataset_with, write_run};
+use tofpipe_core::nav::{navigate, write_run};
+use tofpipe_core::recording::{FrameSource, Recording, RecordingKind};
 
 /// Runs the navigator; returns a one-line summary or an error message.
 pub fn run(data: &Path, out: &Path, config: Option<&Path>, debug: bool) -> Result<String, String> {
-    let cfg = match config {
-        Some(p) => NavConfig::load(p).map_err(|e| e.to_string())?,
-        None => NavConfig::default(),
+    let rec = Recording::open(data).map_err(|e| e.to_string())?;
+    let base = rec.default_config();
+    let (cfg, cfg_name) = match config {
+        Some(p) => {
+            let cfg = NavConfig::load_over(p, &base).map_err(|e| e.to_string())?;
+            let over = if rec.kind() == RecordingKind::Mesa { " over the raw-count defaults" } else { "" };
+            (cfg, format!("{}{over}", p.display()))
+        }
+        None => {
+            let name = match rec.kind() {
+                RecordingKind::Mesa => "built-in raw-count defaults (amplitude_per_count = 1)",
+                RecordingKind::Dataset => "built-in defaults",
+            };
+            (base, name.to_string())
+        }
     };
-    let ds = Dataset::open(data).map_err(|e| e.to_string())?;
-    let run = navigate_dataset_with(&ds, &cfg, debug).map_err(|e| e.to_string())?;
+    let run = navigate(&rec, &cfg, debug).map_err(|e| e.to_string())?;
     write_run(out, &run, debug).map_err(|e| e.to_string())?;
     let failures = run.detections.iter().filter(|d| d.model.is_none()).count();
     let landmarks: usize = run.detections.iter().map(|d| d.landmarks.len()).sum();
     let confirmed = run.tracks.iter().filter(|t| t.confirmed).count();
     Ok(format!(
-        "{} frames ({} fit failures), {} landmark detections, {} tracks ({} confirmed) -> {}",
+        "{}; configuration: {cfg_name}\n{} frames ({} fit failures), {} landmark detections, {} tracks ({} confirmed) -> {}",
+        rec.describe(),
         run.detections.len(),
         failures,
         landmarks,

@@ -87,7 +87,11 @@ fn pipe_to_missing_node() {
 
 #[test]
 fn non_positive_diameter() {
-    expect_error(&GOOD.replace("to = \"b\"\n[[obs", "to = \"b\"\ndiameter_m = -0.4\n[[obs"), 14, &["diameter_m = -0.4", "positive"]);
+    expect_error(
+        &GOOD.replace("to = \"b\"\n[[obs", "to = \"b\"\ndiameter_m = -0.4\n[[obs"),
+        14,
+        &["pipes[0].diameter_m: -0.4 is out of range; valid: [0.02, 1000] m"],
+    );
 }
 
 #[test]
@@ -132,7 +136,11 @@ fn bad_override_and_unknown_camera() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown camera profile `sr9000`"));
     let o = bin().args(["render", "--set", "sensor.subpixel.n=0", "--scene"]).arg(&scene).arg("--out").arg(&out).output().unwrap();
     assert!(!o.status.success() && !out.exists());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("sensor.subpixel.n = 0"), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("sensor.subpixel.n: 0 is out of range; valid: [1, 16]"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
 }
 
 #[test]

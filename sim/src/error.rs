@@ -27,6 +27,13 @@ pub enum SimError {
     /// Error from `tofpipe-core` (frames, datasets).
     #[error(transparent)]
     Core(#[from] tofpipe_core::CoreError),
+    /// An output folder that may not be written or replaced.
+    #[error("--out {}: {message}", path.display())]
+    Output { path: PathBuf, message: String },
+    /// The render was stopped by a signal (SIGINT, SIGTERM) or its caller;
+    /// nothing was left behind.
+    #[error("interrupted: stopped after {done} of {total} frames; nothing was written")]
+    Interrupted { done: usize, total: usize },
     /// Something that cannot be rendered (e.g. a frame index beyond the trajectory).
     #[error("{0}")]
     Render(String),

@@ -399,21 +399,25 @@ impl RayPyramid {
     /// 80 degrees of their mean): the bounding rectangle of the rays in the
     /// gnomonic projection about their mean direction, each side a plane
     /// through the origin. Exact for the rays given, up to a relative 1e-12
-    /// widening against round-off.
-    pub fn enclosing(rays: &[DVec3]) -> RayPyramid {
-        assert!(!rays.is_empty(), "a ray pyramid needs at least one ray");
-        let a = rays.iter().copied().sum::<DVec3>().normalize();
+    /// widening against round-off. `None` for no rays, or rays that are not
+    /// all within 80 degrees of their mean (the projection degenerates).
+    pub fn enclosing(rays: &[DVec3]) -> Option<RayPyramid> {
+        let a = rays.iter().copied().sum::<DVec3>().try_normalize()?;
         let (u, v) = a.any_orthonormal_pair();
         let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
         for d in rays {
             let z = d.dot(a);
-            assert!(z > 0.17, "ray bundle wider than 80 degrees about its mean");
+            // Negated so that a NaN ray fails the test too.
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
+            if !(z > 0.17) {
+                return None;
+            }
             let (x, y) = (d.dot(u) / z, d.dot(v) / z);
             (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
         }
         let pad = 1e-12 * (1.0 + x0.abs().max(x1.abs()).max(y0.abs()).max(y1.abs()));
         // x <= x1  <=>  d.u - x1 (d.a) <= 0, and so on.
-        RayPyramid { normals: [u - a * (x1 + pad), -u + a * (x0 - pad), v - a * (y1 + pad), -v + a * (y0 - pad)] }
+        Some(RayPyramid { normals: [u - a * (x1 + pad), -u + a * (x0 - pad), v - a * (y1 + pad), -v + a * (y0 - pad)] })
     }
 
     /// The pyramid turned by `rot` (camera frame to world frame).

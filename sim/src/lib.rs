@@ -22,6 +22,7 @@ pub mod lanes;
 pub mod mesh;
 pub mod multipath;
 pub mod network;
+pub mod outdir;
 pub mod output;
 pub mod preview;
 pub mod profile;

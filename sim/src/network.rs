@@ -157,6 +157,12 @@ pub struct Obstacle {
 }
 
 impl Obstacle {
+    /// True if `p` is inside the box (or on its surface).
+    pub fn contains(&self, p: DVec3) -> bool {
+        let q = p - self.centre;
+        (0..3).all(|k| q.dot(self.axes[k]).abs() <= self.half[k])
+    }
+
     /// The eight corners of the box.
     pub fn corners(&self) -> [DVec3; 8] {
         let mut c = [DVec3::ZERO; 8];

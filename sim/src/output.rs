@@ -3,10 +3,10 @@
 //!
 //! Nothing is written before the scene, profile and trajectory have been
 //! validated, so bad input leaves no folder behind. Frames are written into
-//! a temporary sibling folder `DIR.partial-<pid>` that is renamed to `DIR`
-//! only once `dataset.json` is in it: an interrupted render never leaves a
-//! folder that looks like a dataset. An existing `DIR` is replaced only if it
-//! is a tofpipe dataset or empty.
+//! a partial folder that is renamed to `DIR` only once `dataset.json` is in
+//! it: an interrupted render never leaves a folder that looks like a
+//! dataset. What may be replaced, the lock and the partial folder:
+//! [`crate::outdir`].
 
 use crate::error::{Result, SimError};
 use crate::profile::CameraProfile;
@@ -14,7 +14,8 @@ use crate::render::Renderer;
 use crate::scene::Scene;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use tofpipe_core::dataset::{self, CameraInfo, DatasetMeta, FrameMeta, Pose};
 use tofpipe_core::frame::Label;
 use tofpipe_core::fsutil::write_json_atomic;
@@ -34,7 +35,15 @@ pub struct RenderOptions {
     pub seed: Option<u64>,
     /// Write PNG previews.
     pub previews: bool,
+    /// Set (by a signal handler, say) to stop the render: frames in flight
+    /// finish, no new one starts, the partial folder is removed and
+    /// [`SimError::Interrupted`] returned.
+    pub cancel: Option<Arc<AtomicBool>>,
 }
+
+/// The most frames one render writes (a 176 x 144 frame with truth is
+/// about 0.7 MB: 100 000 frames are 70 GB, an hour of frames at 30 fps).
+pub const MAX_FRAMES: usize = 100_000;
 
 /// What was written.
 #[derive(Debug, Clone)]
@@ -43,10 +52,37 @@ pub struct RenderSummary {
     pub frames: usize,
     pub seed: u64,
     pub bytes: u64,
+    /// What the user should know (stale partial folders removed, ...).
+    pub notes: Vec<String>,
 }
 
 fn io_err(path: &Path, e: std::io::Error) -> SimError {
     SimError::Io { path: path.to_path_buf(), source: e }
+}
+
+/// The number of frames to render: `--frames` (at least 1; up to the
+/// trajectory's length, or any number for a single pose), else the whole
+/// trajectory; at most [`MAX_FRAMES`].
+fn frame_count(requested: Option<usize>, len: usize, scene: &Path) -> Result<usize> {
+    let count = match requested {
+        Some(0) => return Err(SimError::Render("--frames 0: nothing to render; give at least 1".into())),
+        Some(n) if len > 1 && n > len => {
+            return Err(SimError::Render(format!("--frames {n}: the trajectory of {} has only {len} frames", scene.display())));
+        }
+        Some(n) => n,
+        None => len,
+    };
+    if count > MAX_FRAMES {
+        let what = if requested.is_some() {
+            format!("--frames {count}")
+        } else {
+            format!("the trajectory of {} has {count} frames", scene.display())
+        };
+        return Err(SimError::Render(format!(
+            "{what}: at most {MAX_FRAMES} frames per render; give --frames, or lower trajectory.fps or the route's length"
+        )));
+    }
+    Ok(count)
 }
 
 /// Renders a scene into a dataset folder. `progress` is called with the
@@ -56,52 +92,13 @@ pub fn render_dataset(opts: &RenderOptions, progress: &(dyn Fn(usize, usize) + S
     let profile = CameraProfile::load(&opts.camera, &opts.sets)?;
     let renderer = Renderer::new(&scene, profile)?;
     let seed = opts.seed.unwrap_or(scene.file.seed);
-    let count = match opts.frames {
-        Some(0) => return Err(SimError::Render("--frames 0: nothing to render; give at least 1".into())),
-        Some(n) if renderer.len() > 1 && n > renderer.len() => {
-            return Err(SimError::Render(format!(
-                "--frames {n}: the trajectory of {} has only {} frames",
-                opts.scene.display(),
-                renderer.len()
-            )));
-        }
-        Some(n) => n,
-        None => renderer.len(),
-    };
-    // Where to write.
-    let out = &opts.out;
-    if out.exists() {
-        let is_dataset = out.join("dataset.json").exists();
-        let empty = out.read_dir().map(|mut d| d.next().is_none()).unwrap_or(false);
-        if !(is_dataset || empty) {
-            return Err(SimError::Render(format!(
-                "{} exists and is not a tofpipe dataset; choose another --out or remove it",
-                out.display()
-            )));
-        }
-    }
-    let parent = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    std::fs::create_dir_all(parent).map_err(|e| io_err(parent, e))?;
-    let name = out.file_name().ok_or_else(|| SimError::Render(format!("--out {}: not a folder name", out.display())))?;
-    let tmp = parent.join(format!("{}.partial-{}", name.to_string_lossy(), std::process::id()));
-    if tmp.exists() {
-        std::fs::remove_dir_all(&tmp).map_err(|e| io_err(&tmp, e))?;
-    }
-    let result = write_into(&renderer, &scene, opts, seed, count, &tmp, progress);
-    match result {
-        Ok(meta) => {
-            if out.exists() {
-                std::fs::remove_dir_all(out).map_err(|e| io_err(out, e))?;
-            }
-            std::fs::rename(&tmp, out).map_err(|e| io_err(out, e))?;
-            let bytes = dir_size(out);
-            Ok(RenderSummary { out: out.clone(), frames: meta.frames.len(), seed, bytes })
-        }
-        Err(e) => {
-            let _ = std::fs::remove_dir_all(&tmp);
-            Err(e)
-        }
-    }
+    let count = frame_count(opts.frames, renderer.len(), &opts.scene)?;
+    let dir = crate::outdir::OutDir::prepare(&opts.out)?;
+    let meta = write_into(&renderer, &scene, opts, seed, count, dir.partial(), progress)?;
+    let notes = dir.notes.clone();
+    dir.commit()?;
+    let bytes = dir_size(&opts.out);
+    Ok(RenderSummary { out: opts.out.clone(), frames: meta.frames.len(), seed, bytes, notes })
 }
 
 fn dir_size(p: &Path) -> u64 {
@@ -134,6 +131,11 @@ fn write_into(
     let metas: Vec<Result<(FrameMeta, Vec<String>)>> = (0..count)
         .into_par_iter()
         .map(|i| {
+            if let Some(c) = &opts.cancel
+                && c.load(Ordering::Relaxed)
+            {
+                return Err(SimError::Interrupted { done: done.load(Ordering::Relaxed), total: count });
+            }
             let r = renderer.render(i, seed)?;
             let file = format!("frames/{i:06}.exr");
             r.frame.write_exr(&dir.join(&file))?;

@@ -16,15 +16,39 @@
 //! | `modulation_hz` | Hz | modulation frequency; ambiguity range c / (2 f) |
 //! | `emitter.intensity` | amplitude units | I0: a Lambertian surface of albedo 1 facing the camera at 1 m reads amplitude I0 |
 //! | `sensor.*` | | the sensor model, see [`crate::sensor`] |
+//!
+//! Every number must be finite and within the range of its field:
+//! [`LIMITS`] for the keys above, each sensor stage's `LIMITS` for its own
+//! (`tofpipe profile-limits` prints them all). Out-of-range values are
+//! errors naming the file and line, or the `--set` that gave them.
 
 use crate::error::{Result, SimError, line_of};
 use crate::sensor::SensorConfig;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-use tofpipe_core::camera::{CameraModel, Distortion};
+use tofpipe_core::camera::{CameraModel, Distortion, MAX_RENDER_SIDE};
+use tofpipe_core::tomldoc::{FieldError, Limit, TomlDoc, check_limits};
 
 /// Speed of light in vacuum, m/s.
 pub const C: f64 = 299_792_458.0;
+
+/// The range of every number outside `[sensor]` (the sensor stages hold
+/// theirs, [`SensorConfig::LIMITS`]).
+pub const LIMITS: &[Limit] = &[
+    Limit::new("modulation_hz", 1e5, 1e9, "Hz"),
+    Limit::new("emitter.intensity", 1e-9, 1e9, "amplitude units"),
+    Limit::new("optics.width", 1.0, MAX_RENDER_SIDE as f64, "px"),
+    Limit::new("optics.height", 1.0, MAX_RENDER_SIDE as f64, "px"),
+    Limit::new("optics.focal_length_m", 1e-4, 1.0, "m"),
+    Limit::new("optics.pixel_pitch_m", 1e-7, 1e-3, "m"),
+    Limit::new("optics.cx", -1e4, 1e4, "px"),
+    Limit::new("optics.cy", -1e4, 1e4, "px"),
+    Limit::new("optics.distortion.k1", -10.0, 10.0, ""),
+    Limit::new("optics.distortion.k2", -10.0, 10.0, ""),
+    Limit::new("optics.distortion.k3", -10.0, 10.0, ""),
+    Limit::new("optics.distortion.p1", -1.0, 1.0, ""),
+    Limit::new("optics.distortion.p2", -1.0, 1.0, ""),
+];
 
 /// Profiles compiled into the binary, by name.
 pub const BUILTIN: &[(&str, &str)] = &[
@@ -107,7 +131,11 @@ impl CameraProfile {
         Self::parse(&text, &path, sets)
     }
 
-    /// Parses profile text (see [`CameraProfile::load`]).
+    /// Parses profile text (see [`CameraProfile::load`]). Every number of
+    /// the effective profile (file, defaults and `--set` overrides) must be
+    /// finite and in its documented range ([`CameraProfile::limits`]); an
+    /// error names the file and line of the value, or the `--set` that gave
+    /// it.
     pub fn parse(text: &str, path: &Path, sets: &[String]) -> Result<CameraProfile> {
         let input_err = |e: toml::de::Error| SimError::Input {
             path: path.to_path_buf(),
@@ -127,21 +155,36 @@ impl CameraProfile {
                 message: format!("after --set overrides: {}", e.message()),
             })?
         };
-        profile.validate(path)?;
+        profile.validate().map_err(|e| {
+            // The value came from the last --set of its key (or of a key inside
+            // the field's table, for a check between fields), else from the file.
+            let from_set =
+                |s: &&String| s.split_once('=').is_some_and(|(k, _)| e.field.starts_with(k.trim()) || k.trim().starts_with(&e.field));
+            match sets.iter().rev().find(from_set) {
+                Some(s) => SimError::Override { assignment: s.clone(), message: e.to_string() },
+                None => SimError::Input {
+                    path: path.to_path_buf(),
+                    line: TomlDoc::parse(text).and_then(|d| d.line_of(&e.field)),
+                    message: e.to_string(),
+                },
+            }
+        })?;
         Ok(profile)
     }
 
-    fn validate(&self, path: &Path) -> Result<()> {
-        let bad = |m: String| SimError::Input { path: path.to_path_buf(), line: None, message: m };
-        self.camera().validate().map_err(|e| bad(e.to_string()))?;
-        if !(self.modulation_hz.is_finite() && self.modulation_hz > 0.0) {
-            return Err(bad(format!("modulation_hz = {} must be a positive frequency in Hz", self.modulation_hz)));
-        }
-        if !(self.emitter.intensity.is_finite() && self.emitter.intensity > 0.0) {
-            return Err(bad(format!("emitter.intensity = {} must be positive", self.emitter.intensity)));
-        }
-        self.sensor.validate().map_err(bad)?;
-        Ok(())
+    /// The range of every number of a profile: optics, modulation, emitter
+    /// and each sensor stage's own table.
+    pub fn limits() -> Vec<Limit> {
+        LIMITS.iter().chain(SensorConfig::LIMITS.iter().flat_map(|l| l.iter())).copied().collect()
+    }
+
+    /// Every value in range, then the checks between fields (the lens model
+    /// over the image, the PSF's two lobes).
+    pub fn validate(&self) -> std::result::Result<(), FieldError> {
+        let table = toml::Table::try_from(self).map_err(|e| FieldError::new("profile", e.to_string()))?;
+        check_limits(&table, &Self::limits())?;
+        self.camera().validate_fields().map_err(|e| FieldError::new(format!("optics.{}", e.field), e.message))?;
+        self.sensor.validate()
     }
 
     /// The effective profile as JSON (stored in `dataset.json`).
@@ -162,6 +205,11 @@ pub fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<()> {
         .ok()
         .and_then(|mut t| t.remove("v"))
         .unwrap_or_else(|| toml::Value::String(raw.to_string()));
+    if let toml::Value::Float(f) = value
+        && !f.is_finite()
+    {
+        return Err(err(format!("{f} is not a finite number")));
+    }
     let parts: Vec<&str> = key.split('.').collect();
     let mut cur = table;
     for (i, part) in parts.iter().enumerate() {
@@ -210,6 +258,49 @@ mod tests {
         assert!(e.to_string().contains("holds a float, not a string"), "{e}");
         let e = CameraProfile::load("ideal", &["optics.nonsense=1".into()]).unwrap_err();
         assert!(e.to_string().contains("nonsense"), "{e}");
+    }
+
+    #[test]
+    fn every_number_of_every_profile_has_a_range_and_the_builtins_are_in_it() {
+        for (name, _) in BUILTIN {
+            let mut p = CameraProfile::load(name, &[]).unwrap();
+            // The optional fields too.
+            p.optics.cx = Some(1.0);
+            p.optics.cy = Some(1.0);
+            let t = toml::Table::try_from(&p).unwrap();
+            let missing = tofpipe_core::tomldoc::unlimited_fields(&t, &CameraProfile::limits());
+            assert!(missing.is_empty(), "{name}: no range for {missing:?}");
+        }
+    }
+
+    #[test]
+    fn out_of_range_values_name_the_line_or_the_set() {
+        // From the file: the line of the value.
+        let text = "name = \"x\"\nmodulation_hz = 1e300\n[optics]\nwidth = 10\nheight = 10\nfocal_length_m = 0.008\npixel_pitch_m = 4e-5\n[emitter]\nintensity = 1.0\n";
+        let e = CameraProfile::parse(text, Path::new("p.toml"), &[]).unwrap_err().to_string();
+        assert_eq!(e, "p.toml:2: modulation_hz: 1e300 is out of range; valid: [100000, 1e9] Hz");
+        let e = CameraProfile::parse(&text.replace("1e300", "nan"), Path::new("p.toml"), &[]).unwrap_err().to_string();
+        assert!(e.starts_with("p.toml:2: modulation_hz: NaN is not a finite number"), "{e}");
+        // A nested default that the file does not write: the stage's range.
+        let e = CameraProfile::load("sr3000", &["sensor.psf.core.width_px=1e9".into()]).unwrap_err().to_string();
+        assert!(
+            e.starts_with("--set sensor.psf.core.width_px=1e9: sensor.psf.core.width_px: 1e9 is out of range; valid: [0.01, 100] px"),
+            "{e}"
+        );
+        let e = CameraProfile::load("sr3000", &["sensor.noise.read_noise_e=nan".into()]).unwrap_err().to_string();
+        assert!(e.contains("not a finite number"), "{e}");
+        let e = CameraProfile::load("ideal", &["optics.width=100000".into()]).unwrap_err().to_string();
+        assert!(e.contains("optics.width: 100000 is out of range; valid: [1, 4096] px"), "{e}");
+        // The lens check between fields.
+        let e = CameraProfile::load("sr3000", &["optics.distortion.k1=-0.5".into()]).unwrap_err().to_string();
+        assert!(e.starts_with("--set optics.distortion.k1=-0.5: optics.distortion: the lens model"), "{e}");
+        // A built-in profile's own line.
+        let e = CameraProfile::load("sr3000", &[]).map(|_| ());
+        assert!(e.is_ok());
+        let text = include_str!("../profiles/sr3000.toml").replace("core.weight = 0.02 ", "core.weight = 2.0 ");
+        let e = CameraProfile::parse(&text, Path::new("s.toml"), &[]).unwrap_err().to_string();
+        let line = text.lines().position(|l| l.starts_with("core.weight = 2.0")).unwrap() + 1;
+        assert!(e.starts_with(&format!("s.toml:{line}: sensor.psf.core.weight: 2 is out of range")), "{e}");
     }
 
     #[test]

@@ -428,7 +428,6 @@ pub struct Renderer {
     pub geom: SceneGeometry,
     pub profile: CameraProfile,
     pub camera: CameraModel,
-    pub poses: Vec<CameraPose>,
     pub trajectory: trajectory::Trajectory,
     /// Sub-pixel rays of each pixel (camera frame), `n * n` per pixel.
     rays: Vec<DVec3>,
@@ -466,7 +465,6 @@ impl Renderer {
     fn build(scene: &Scene, profile: CameraProfile, geom: Option<SceneGeometry>) -> Result<Renderer> {
         let net = Network::build(scene)?;
         let trajectory = trajectory::trajectory(scene, &net)?;
-        let poses = trajectory.frames.clone();
         let geom = geom.unwrap_or_else(|| SceneGeometry::from_network(&net));
         let camera = profile.camera();
         let n = profile.sensor.subpixel_n() as usize;
@@ -497,7 +495,15 @@ impl Renderer {
                         bundle.push(centre_rays[p]);
                     }
                 }
-                pyramids.push(RayPyramid::enclosing(&bundle));
+                pyramids.push(RayPyramid::enclosing(&bundle).ok_or_else(|| {
+                    SimError::Render(format!(
+                        "the rays of pixels ({}, {}) .. ({}, {}) span more than 80 degrees: the lens model (optics.distortion) folds the image",
+                        tx * TILE_PX,
+                        ty * TILE_PX,
+                        ((tx + 1) * TILE_PX).min(w) - 1,
+                        ((ty + 1) * TILE_PX).min(h) - 1
+                    ))
+                })?);
             }
         }
         let mp = &profile.sensor.multipath;
@@ -508,7 +514,6 @@ impl Renderer {
             geom,
             profile,
             camera,
-            poses,
             trajectory,
             rays,
             centre_rays,
@@ -523,24 +528,24 @@ impl Renderer {
 
     /// Number of frames of the trajectory.
     pub fn len(&self) -> usize {
-        self.poses.len()
+        self.trajectory.len()
     }
 
     pub fn is_empty(&self) -> bool {
-        self.poses.is_empty()
+        self.trajectory.is_empty()
     }
 
     /// The pose of frame `index` (a single-pose trajectory repeats its pose).
     pub fn pose(&self, index: usize) -> Result<CameraPose> {
-        if self.poses.len() == 1 {
-            let mut p = self.poses[0];
+        if self.trajectory.len() == 1
+            && let Some(mut p) = self.trajectory.pose(0)
+        {
             p.time_s = index as f64 / self.trajectory.fps;
             return Ok(p);
         }
-        self.poses
-            .get(index)
-            .copied()
-            .ok_or_else(|| SimError::Render(format!("frame {index} is beyond the trajectory's {} frames", self.poses.len())))
+        self.trajectory
+            .pose(index)
+            .ok_or_else(|| SimError::Render(format!("frame {index} is beyond the trajectory's {} frames", self.trajectory.len())))
     }
 
     /// Light and truth images of one pose; `seed` and `frame` key the random
@@ -799,7 +804,7 @@ impl Renderer {
     fn render_in_pool(&self, index: usize, seed: u64) -> Result<Rendered> {
         let pose = self.pose(index)?;
         let (light, t) = self.render_light(&pose, seed, index as u64 * 4);
-        let out = if self.profile.sensor.motion.enabled && self.profile.sensor.motion.tap_spacing_s > 0.0 && self.poses.len() > 1 {
+        let out = if self.profile.sensor.motion.enabled && self.profile.sensor.motion.tap_spacing_s > 0.0 && self.trajectory.moves() {
             // Taps integrated one after another while the camera moves: tap k
             // sees the scene from the pose k * tap_spacing_s after the frame's.
             // Its direct light is rendered from that pose; its indirect light

@@ -48,10 +48,37 @@
 //! pitch_deg = 0.0
 //! # or, instead of a route: [[trajectory.poses]] position = [..], look_at = [..]
 //! ```
+//!
+//! ## Ranges
+//!
+//! Every number in a scene must be finite (TOML's `nan` and `inf` are
+//! rejected with their line) and lie in the range of [`LIMITS`]; the checks
+//! between fields (a bend radius above the pipe radius, an obstacle inside
+//! its pipe, the camera inside the free space, ...) follow when the network
+//! and the trajectory are built. Ids must be non-empty and unique within
+//! nodes, pipes and obstacles.
+//!
+//! | field | range | unit |
+//! |---|---|---|
+//! | `defaults.diameter_m`, `pipes[].diameter_m` | 0.02 .. 1000 | m |
+//! | `defaults.albedo`, `pipes[].albedo`, `nodes[].end_albedo`, `obstacles[].albedo` | 0 .. 1 | |
+//! | `defaults.bend_radius_m`, `nodes[].bend_radius_m` | 0.01 .. 1000 | m |
+//! | `nodes[].position[]`, `trajectory.poses[].position[]`, `.look_at[]` | -10 000 .. 10 000 | m |
+//! | `trajectory.poses[].up[]` | -1000 .. 1000 | (a direction) |
+//! | `obstacles[].at_m` | 0 .. 20 000 | m |
+//! | `obstacles[].size_m[]` | 0 .. 10 | m |
+//! | `obstacles[].offset_m`, `trajectory.mount.offset_m[]` | -10 .. 10 | m |
+//! | `obstacles[].elevation_m` | 0 .. 10 | m |
+//! | `obstacles[].yaw_deg`, `trajectory.mount.yaw_deg`, `.pitch_deg` | -180 .. 180 | degrees |
+//! | `trajectory.speed_mps` | 0.001 .. 100 | m/s |
+//! | `trajectory.fps` | 0.01 .. 1000 | frames/s |
+//! | `trajectory.start_m`, `trajectory.end_m` | 0 .. 100 000 | m |
+//! | `trajectory.poses[].time_s` | 0 .. 1 000 000 | s |
 
 use crate::error::{Result, SimError, line_of};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
+use tofpipe_core::tomldoc::{Limit, TomlDoc, check_limits};
 use toml::Spanned;
 
 /// Value of the `format` key.
@@ -65,6 +92,37 @@ pub const DEFAULT_DIAMETER_M: f64 = 0.40;
 pub const DEFAULT_ALBEDO: f64 = 0.5;
 /// Default bend radius (axis): 1.5 diameters, a long-radius elbow.
 pub const DEFAULT_BEND_RADIUS_M: f64 = 0.60;
+
+/// The range of every number in a scene file (the module's table).
+pub const LIMITS: &[Limit] = &[
+    Limit::new("version", 1.0, VERSION as f64, ""),
+    Limit::new("seed", 0.0, i64::MAX as f64, ""),
+    Limit::new("defaults.diameter_m", 0.02, 1000.0, "m"),
+    Limit::new("defaults.albedo", 0.0, 1.0, ""),
+    Limit::new("defaults.bend_radius_m", 0.01, 1000.0, "m"),
+    Limit::new("nodes[].position[]", -1e4, 1e4, "m"),
+    Limit::new("nodes[].end_albedo", 0.0, 1.0, ""),
+    Limit::new("nodes[].bend_radius_m", 0.01, 1000.0, "m"),
+    Limit::new("pipes[].diameter_m", 0.02, 1000.0, "m"),
+    Limit::new("pipes[].albedo", 0.0, 1.0, ""),
+    Limit::new("obstacles[].at_m", 0.0, 2e4, "m"),
+    Limit::new("obstacles[].size_m[]", 0.0, 10.0, "m"),
+    Limit::new("obstacles[].yaw_deg", -180.0, 180.0, "degrees"),
+    Limit::new("obstacles[].offset_m", -10.0, 10.0, "m"),
+    Limit::new("obstacles[].elevation_m", 0.0, 10.0, "m"),
+    Limit::new("obstacles[].albedo", 0.0, 1.0, ""),
+    Limit::new("trajectory.speed_mps", 0.001, 100.0, "m/s"),
+    Limit::new("trajectory.fps", 0.01, 1000.0, "frames/s"),
+    Limit::new("trajectory.start_m", 0.0, 1e5, "m"),
+    Limit::new("trajectory.end_m", 0.0, 1e5, "m"),
+    Limit::new("trajectory.mount.offset_m[]", -10.0, 10.0, "m"),
+    Limit::new("trajectory.mount.yaw_deg", -180.0, 180.0, "degrees"),
+    Limit::new("trajectory.mount.pitch_deg", -180.0, 180.0, "degrees"),
+    Limit::new("trajectory.poses[].position[]", -1e4, 1e4, "m"),
+    Limit::new("trajectory.poses[].look_at[]", -1e4, 1e4, "m"),
+    Limit::new("trajectory.poses[].up[]", -1000.0, 1000.0, ""),
+    Limit::new("trajectory.poses[].time_s", 0.0, 1e6, "s"),
+];
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -233,7 +291,44 @@ impl Scene {
                 format!("version = {}: this build reads scene version {VERSION}", scene.file.version.get_ref()),
             ));
         }
+        scene.check_values()?;
         Ok(scene)
+    }
+
+    /// Every number finite and in its [`LIMITS`] range; ids non-empty, and
+    /// obstacle ids unique (node and pipe ids are checked where the network
+    /// is built).
+    fn check_values(&self) -> Result<()> {
+        let table: toml::Table = toml::from_str(&self.text).map_err(|e| SimError::Input {
+            path: self.path.clone(),
+            line: e.span().map(|s| line_of(&self.text, s.start)),
+            message: e.message().trim().to_string(),
+        })?;
+        if let Err(e) = check_limits(&table, LIMITS) {
+            return Err(self.field_err(&e.field, e.to_string()));
+        }
+        let f = &self.file;
+        let ids = f.nodes.iter().map(|n| ("node", &n.get_ref().id));
+        let ids = ids.chain(f.pipes.iter().map(|p| ("pipe", &p.get_ref().id)));
+        for (what, id) in ids.chain(f.obstacles.iter().map(|o| ("obstacle", &o.get_ref().id))) {
+            if id.get_ref().trim().is_empty() {
+                return Err(self.err(id.span(), format!("{what} id {:?}: must not be empty", id.get_ref())));
+            }
+        }
+        let mut seen = std::collections::HashSet::new();
+        for o in &f.obstacles {
+            let id = &o.get_ref().id;
+            if !seen.insert(id.get_ref().as_str()) {
+                return Err(self.err(id.span(), format!("obstacle id {:?} is used twice", id.get_ref())));
+            }
+        }
+        Ok(())
+    }
+
+    /// An input error about the field at dotted path `field` (its line
+    /// looked up in the file's text).
+    pub fn field_err(&self, field: &str, message: String) -> SimError {
+        SimError::Input { path: self.path.clone(), line: TomlDoc::parse(&self.text).and_then(|d| d.line_of(field)), message }
     }
 
     /// An input error at byte span `span` of the file.

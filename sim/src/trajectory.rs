@@ -164,12 +164,21 @@ impl RoutePath {
 
 /// A scene's trajectory: its frames' poses, and for a route the pose at
 /// any time (the sensor's taps are captured one after another while the
-/// camera moves).
+/// camera moves). Poses of a route are computed when asked for, so a long
+/// trajectory (a high frame rate, a long route) costs nothing until its
+/// frames are rendered.
 #[derive(Debug, Clone)]
 pub struct Trajectory {
-    pub frames: Vec<CameraPose>,
     pub fps: f64,
-    route: Option<RouteMotion>,
+    frames: Frames,
+}
+
+#[derive(Debug, Clone)]
+enum Frames {
+    /// Explicit poses (`[[trajectory.poses]]`), or a route of one pose.
+    Listed(Vec<CameraPose>),
+    /// `count` poses along a route, one every `1 / fps` seconds.
+    Route { motion: RouteMotion, count: usize },
 }
 
 #[derive(Debug, Clone)]
@@ -181,27 +190,70 @@ struct RouteMotion {
     mount: DQuat,
 }
 
+impl RouteMotion {
+    fn at_time(&self, t: f64) -> CameraPose {
+        let (pos, rot, place) = self.path.at(self.start + self.speed * t);
+        CameraPose { time_s: t, position: pos + rot * self.offset, rotation: (rot * self.mount).normalize(), place }
+    }
+}
+
 impl Trajectory {
+    /// Number of frames.
+    pub fn len(&self) -> usize {
+        match &self.frames {
+            Frames::Listed(p) => p.len(),
+            Frames::Route { count, .. } => *count,
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The pose of frame `i`, or `None` beyond the last frame.
+    pub fn pose(&self, i: usize) -> Option<CameraPose> {
+        match &self.frames {
+            Frames::Listed(p) => p.get(i).copied(),
+            Frames::Route { motion, count } => (i < *count).then(|| motion.at_time(i as f64 / self.fps)),
+        }
+    }
+
+    /// Every frame's pose, computed as it is asked for.
+    pub fn poses(&self) -> impl Iterator<Item = CameraPose> + '_ {
+        (0..self.len()).filter_map(|i| self.pose(i))
+    }
+
+    /// True when the camera moves between frames (a route of more than one
+    /// frame).
+    pub fn moves(&self) -> bool {
+        matches!(self.frames, Frames::Route { .. })
+    }
+
     /// The pose at time `t` (s) after the first frame. Explicit poses do not
     /// move between frames: the nearest earlier frame's pose is returned.
     pub fn at_time(&self, t: f64) -> CameraPose {
-        match &self.route {
-            Some(m) => {
-                let (pos, rot, place) = m.path.at(m.start + m.speed * t);
-                CameraPose { time_s: t, position: pos + rot * m.offset, rotation: (rot * m.mount).normalize(), place }
-            }
-            None => {
-                let i = self.frames.iter().rposition(|p| p.time_s <= t).unwrap_or(0);
-                CameraPose { time_s: t, ..self.frames[i] }
+        match &self.frames {
+            Frames::Route { motion, .. } => motion.at_time(t),
+            Frames::Listed(frames) => {
+                let i = frames.iter().rposition(|p| p.time_s <= t).unwrap_or(0);
+                match frames.get(i) {
+                    Some(p) => CameraPose { time_s: t, ..*p },
+                    None => CameraPose { time_s: t, position: DVec3::ZERO, rotation: DQuat::IDENTITY, place: Place { run: 0, ahead: 0 } },
+                }
             }
         }
     }
 }
 
-/// All poses of a scene's trajectory.
+/// All poses of a scene's trajectory (computed now: for tests and tools
+/// that want them all; renders ask [`Trajectory::pose`] frame by frame).
 pub fn poses(scene: &Scene, net: &Network) -> Result<Vec<CameraPose>> {
-    Ok(trajectory(scene, net)?.frames)
+    Ok(trajectory(scene, net)?.poses().collect())
 }
+
+/// Smallest distance (m) the camera must keep from a pipe wall: the mount
+/// offset plus this must stay inside the narrowest pipe of the route.
+pub const MIN_WALL_CLEARANCE_M: f64 = 0.005;
 
 /// The trajectory of a scene.
 pub fn trajectory(scene: &Scene, net: &Network) -> Result<Trajectory> {
@@ -222,22 +274,39 @@ pub fn trajectory(scene: &Scene, net: &Network) -> Result<Trajectory> {
         }
         let mut out = Vec::new();
         for (i, p) in poses.get_ref().iter().enumerate() {
+            let field = |k: &str| format!("trajectory.poses[{i}].{k}");
             let pos = DVec3::from_array(p.position);
             let fwd = DVec3::from_array(p.look_at) - pos;
             if fwd.length() < 1e-9 {
-                return Err(scene.err(poses.span(), format!("trajectory.poses[{i}]: look_at equals position")));
+                return Err(scene.field_err(&field("look_at"), format!("trajectory.poses[{i}]: look_at equals position")));
             }
             let base = match p.up {
                 Some(up) => {
                     let fwd = fwd.normalize();
-                    let right = fwd.cross(DVec3::from_array(up)).normalize();
+                    let right = fwd.cross(DVec3::from_array(up));
+                    if right.length() < 1e-6 {
+                        return Err(scene.field_err(
+                            &field("up"),
+                            format!(
+                                "trajectory.poses[{i}].up = {up:?}: must not be zero or parallel to the view direction {:?}",
+                                fwd.to_array()
+                            ),
+                        ));
+                    }
+                    let right = right.normalize();
                     DQuat::from_mat3(&DMat3::from_cols(right, fwd.cross(right), fwd))
                 }
                 None => level_frame(fwd.normalize()),
             };
             let place = locate(net, pos, fwd).ok_or_else(|| {
-                scene.err(poses.span(), format!("trajectory.poses[{i}]: position {:?} is not inside any pipe", p.position))
+                scene.field_err(&field("position"), format!("trajectory.poses[{i}]: position {:?} is not inside any pipe", p.position))
             })?;
+            if let Some(o) = net.obstacles.iter().find(|o| o.contains(pos)) {
+                return Err(scene.field_err(
+                    &field("position"),
+                    format!("trajectory.poses[{i}]: position {:?} is inside obstacle {:?}", p.position, o.id),
+                ));
+            }
             out.push(CameraPose {
                 time_s: p.time_s.unwrap_or(i as f64 / fps),
                 position: pos,
@@ -245,7 +314,7 @@ pub fn trajectory(scene: &Scene, net: &Network) -> Result<Trajectory> {
                 place,
             });
         }
-        return Ok(Trajectory { frames: out, fps, route: None });
+        return Ok(Trajectory { frames: Frames::Listed(out), fps });
     }
     let route =
         t.route.as_ref().ok_or_else(|| scene.err(tspan.clone(), "trajectory needs a `route` (list of node ids) or `poses`".into()))?;
@@ -280,17 +349,34 @@ pub fn trajectory(scene: &Scene, net: &Network) -> Result<Trajectory> {
         return Err(scene
             .err(span, format!("trajectory.end_m = {end}: must lie between start_m = {start} and the route's end, {:.3} m", path.total)));
     }
+    // The camera rides the axis at the mount offset: it must stay inside the
+    // narrowest pipe it passes.
+    let off = DVec3::new(mount.offset_m[0], mount.offset_m[1], 0.0);
+    let narrowest = path.pieces.iter().map(|(_, place)| net.runs[place.run].radius).fold(f64::INFINITY, f64::min);
+    if off.length() + MIN_WALL_CLEARANCE_M >= narrowest {
+        return Err(scene.field_err(
+            "trajectory.mount.offset_m",
+            format!(
+                "trajectory.mount.offset_m = {:?}: puts the camera {:.3} m from the axis, outside the free space of the narrowest pipe on the route (radius {narrowest} m, keep {MIN_WALL_CLEARANCE_M} m from the wall)",
+                mount.offset_m,
+                off.length()
+            ),
+        ));
+    }
+    // Bounded by the ranges of speed, fps and route length (scene::LIMITS).
     let step = speed / fps;
     let count = ((end - start) / step + 1e-9).floor() as usize + 1;
-    let off = DVec3::new(mount.offset_m[0], mount.offset_m[1], 0.0);
     let motion = RouteMotion { path, start, speed, offset: off, mount: mount_rot };
-    let mut traj = Trajectory { frames: Vec::new(), fps, route: Some(motion) };
-    traj.frames = (0..count).map(|i| traj.at_time(i as f64 / fps)).collect();
-    if count == 1 {
-        // A single pose stands still: repeated frames are noise draws.
-        traj.route = None;
+    let first = motion.at_time(0.0);
+    if let Some(o) = net.obstacles.iter().find(|o| o.contains(first.position)) {
+        let span = t.start_m.as_ref().map(|s| s.span()).unwrap_or(tspan);
+        return Err(
+            scene.err(span, format!("trajectory: the camera starts inside obstacle {:?}; start the route before or after it", o.id))
+        );
     }
-    Ok(traj)
+    // A single pose stands still: repeated frames are noise draws.
+    let frames = if count == 1 { Frames::Listed(vec![first]) } else { Frames::Route { motion, count } };
+    Ok(Trajectory { frames, fps })
 }
 
 /// The run whose interior contains `p` (nearest axis), and the node ahead

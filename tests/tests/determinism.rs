@@ -13,6 +13,7 @@ fn render_to(dir: &std::path::Path) {
         frames: Some(5),
         seed: Some(7),
         previews: true,
+        cancel: None,
     };
     let s = render_dataset(&opts, &|_, _| {}).unwrap();
     assert_eq!(s.frames, 5);

@@ -26,6 +26,7 @@ fn render_path(scene: &std::path::Path, dir: &std::path::Path, frames: Option<us
         frames,
         seed,
         previews: false,
+        cancel: None,
     };
     tofpipe_sim::output::render_dataset(&opts, &|_, _| {}).expect("renders");
     Dataset::open(dir).expect("dataset opens")
@@ -316,6 +317,7 @@ fn cone_is_steeper_and_cheaper_on_sr3000_frames_than_on_ideal_frames() {
             frames: Some(frames),
             seed: Some(3),
             previews: false,
+            cancel: None,
         };
         tofpipe_sim::output::render_dataset(&opts, &|_, _| {}).expect("renders");
         let ds = Dataset::open(&tmp.path().join(camera)).unwrap();

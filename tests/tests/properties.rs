@@ -111,7 +111,7 @@ fn culled_bundles_agree_with_brute_force() {
                 let rays: Vec<glam::DVec3> = (0..64)
                     .map(|i| (a + u * (half * ((i % 8) as f64 / 3.5 - 1.0)) + v * (half * ((i / 8) as f64 / 3.5 - 1.0))).normalize())
                     .collect();
-                let py = RayPyramid::enclosing(&rays);
+                let py = RayPyramid::enclosing(&rays).unwrap();
                 assert!(rays.iter().all(|d| py.normals.iter().all(|n| n.dot(*d) <= 0.0)), "pyramid leaves out a ray");
                 r.geom.cull(pose.position, &py, &mut cands);
                 // Four rays at a time in SIMD lanes: the same bits as one

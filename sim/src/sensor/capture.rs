@@ -5,6 +5,7 @@
 //! light image per tap ([`super::Sensor::read_out_taps`]).
 
 use serde::{Deserialize, Serialize};
+use tofpipe_core::tomldoc::Limit;
 
 /// n x n sub-pixel rays per pixel, summed as phasors (mixed pixels at jump
 /// edges come out of this).
@@ -91,31 +92,20 @@ pub struct Motion {
 }
 
 impl Subpixel {
-    pub fn validate(&self) -> Result<(), String> {
-        if self.n == 0 || self.n > 16 {
-            return Err(format!("sensor.subpixel.n = {} must be 1..=16", self.n));
-        }
-        Ok(())
-    }
+    /// The range of every number of this table (checked with the rest of
+    /// the profile, [`crate::profile::CameraProfile::parse`]).
+    pub const LIMITS: &[Limit] = &[Limit::new("sensor.subpixel.n", 1.0, 16.0, "rays per side")];
 }
 
 impl Multipath {
-    pub fn validate(&self) -> Result<(), String> {
-        if self.bounces > 16 {
-            return Err(format!("sensor.multipath.bounces = {} must be 0..=16", self.bounces));
-        }
-        if self.samples == 0 {
-            return Err("sensor.multipath.samples = 0 must be at least 1".into());
-        }
-        Ok(())
-    }
+    /// The range of every number of this table (checked with the rest of
+    /// the profile, [`crate::profile::CameraProfile::parse`]).
+    pub const LIMITS: &[Limit] =
+        &[Limit::new("sensor.multipath.bounces", 0.0, 16.0, ""), Limit::new("sensor.multipath.samples", 1.0, 65536.0, "per pixel")];
 }
 
 impl Motion {
-    pub fn validate(&self) -> Result<(), String> {
-        if !(self.tap_spacing_s.is_finite() && self.tap_spacing_s >= 0.0) {
-            return Err(format!("sensor.motion.tap_spacing_s = {} must be >= 0", self.tap_spacing_s));
-        }
-        Ok(())
-    }
+    /// The range of every number of this table (checked with the rest of
+    /// the profile, [`crate::profile::CameraProfile::parse`]).
+    pub const LIMITS: &[Limit] = &[Limit::new("sensor.motion.tap_spacing_s", 0.0, 1.0, "s")];
 }

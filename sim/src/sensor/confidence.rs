@@ -22,6 +22,7 @@
 //! | `sigma_ref_m` | m | 0.01 | range noise that still earns confidence 1 |
 
 use serde::{Deserialize, Serialize};
+use tofpipe_core::tomldoc::Limit;
 
 /// A tap saturated (full well or top ADC code).
 pub const SATURATED: u8 = 1;
@@ -46,15 +47,12 @@ impl Default for Confidence {
 }
 
 impl Confidence {
-    pub fn validate(&self) -> Result<(), String> {
-        if !(self.min_amplitude_counts.is_finite() && self.min_amplitude_counts >= 0.0) {
-            return Err(format!("sensor.confidence.min_amplitude_counts = {} must be >= 0", self.min_amplitude_counts));
-        }
-        if !(self.sigma_ref_m.is_finite() && self.sigma_ref_m > 0.0) {
-            return Err(format!("sensor.confidence.sigma_ref_m = {} must be positive", self.sigma_ref_m));
-        }
-        Ok(())
-    }
+    /// The range of every number of this table (checked with the rest of
+    /// the profile, [`crate::profile::CameraProfile::parse`]).
+    pub const LIMITS: &[Limit] = &[
+        Limit::new("sensor.confidence.min_amplitude_counts", 0.0, 1000000000.0, "counts"),
+        Limit::new("sensor.confidence.sigma_ref_m", 1e-06, 10.0, "m"),
+    ];
 
     /// Flags from the demodulated amplitude (counts) and the saturation
     /// state, and the confidence value from the predicted range noise.

@@ -22,6 +22,7 @@
 
 use super::noise::{normal, seeded_rng};
 use serde::{Deserialize, Serialize};
+use tofpipe_core::tomldoc::Limit;
 
 /// Fixed-pattern offsets and gains.
 ///
@@ -53,22 +54,16 @@ impl Default for Fpn {
 }
 
 impl Fpn {
-    pub fn validate(&self) -> Result<(), String> {
-        for (k, v) in [
-            ("offset_smooth_m", self.offset_smooth_m),
-            ("offset_pixel_m", self.offset_pixel_m),
-            ("gain_smooth", self.gain_smooth),
-            ("gain_pixel", self.gain_pixel),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("sensor.fpn.{k} = {v} must be >= 0"));
-            }
-        }
-        if !self.offset_radial_m.is_finite() {
-            return Err(format!("sensor.fpn.offset_radial_m = {} must be finite", self.offset_radial_m));
-        }
-        Ok(())
-    }
+    /// The range of every number of this table (checked with the rest of
+    /// the profile, [`crate::profile::CameraProfile::parse`]).
+    pub const LIMITS: &[Limit] = &[
+        Limit::new("sensor.fpn.seed", 0.0, 9.2e+18, ""),
+        Limit::new("sensor.fpn.offset_smooth_m", 0.0, 1.0, "m"),
+        Limit::new("sensor.fpn.offset_radial_m", -1.0, 1.0, "m"),
+        Limit::new("sensor.fpn.offset_pixel_m", 0.0, 1.0, "m"),
+        Limit::new("sensor.fpn.gain_smooth", 0.0, 1.0, ""),
+        Limit::new("sensor.fpn.gain_pixel", 0.0, 1.0, ""),
+    ];
 }
 
 /// The per-pixel maps of one camera.

@@ -68,6 +68,7 @@ pub use vignetting::{EmitterPattern, Vignetting};
 
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
+use tofpipe_core::tomldoc::{FieldError, Limit};
 
 /// The `[sensor]` table of a camera profile. `Default` is the ideal camera:
 /// every defect off, every radiometric factor 1.
@@ -92,23 +93,28 @@ pub struct SensorConfig {
 }
 
 impl SensorConfig {
-    /// Checks the values; the message names the key.
-    pub fn validate(&self) -> Result<(), String> {
-        self.radiometry.validate()?;
-        self.ambient.validate()?;
-        self.emitter_pattern.validate()?;
-        self.vignetting.validate()?;
-        self.psf.validate()?;
-        self.fpn.validate()?;
-        self.wiggling.validate()?;
-        self.noise.validate()?;
-        self.saturation.validate()?;
-        self.quantization.validate()?;
-        self.confidence.validate()?;
-        self.subpixel.validate()?;
-        self.multipath.validate()?;
-        self.motion.validate()?;
-        Ok(())
+    /// The range of every number of the `[sensor]` table, stage by stage
+    /// (each stage's file holds its own).
+    pub const LIMITS: &[&[Limit]] = &[
+        Radiometry::LIMITS,
+        Ambient::LIMITS,
+        EmitterPattern::LIMITS,
+        Vignetting::LIMITS,
+        Psf::LIMITS,
+        Fpn::LIMITS,
+        Wiggling::LIMITS,
+        Noise::LIMITS,
+        Saturation::LIMITS,
+        Quantization::LIMITS,
+        Confidence::LIMITS,
+        Subpixel::LIMITS,
+        Multipath::LIMITS,
+        Motion::LIMITS,
+    ];
+
+    /// The checks between fields (ranges are [`SensorConfig::LIMITS`]).
+    pub fn validate(&self) -> Result<(), FieldError> {
+        self.psf.validate()
     }
 
     /// Sub-pixel rays per side actually used.

@@ -37,6 +37,7 @@ use rand::{Rng, SeedableRng};
 use rand_distr::StandardNormal;
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
+use tofpipe_core::tomldoc::Limit;
 
 /// Photon shot noise and read noise.
 ///
@@ -60,12 +61,9 @@ impl Default for Noise {
 }
 
 impl Noise {
-    pub fn validate(&self) -> Result<(), String> {
-        if !(self.read_noise_e.is_finite() && self.read_noise_e >= 0.0) {
-            return Err(format!("sensor.noise.read_noise_e = {} must be >= 0", self.read_noise_e));
-        }
-        Ok(())
-    }
+    /// The range of every number of this table (checked with the rest of
+    /// the profile, [`crate::profile::CameraProfile::parse`]).
+    pub const LIMITS: &[Limit] = &[Limit::new("sensor.noise.read_noise_e", 0.0, 1000000.0, "e-")];
 }
 
 /// Full-well saturation of each tap's storage site.
@@ -88,12 +86,9 @@ impl Default for Saturation {
 }
 
 impl Saturation {
-    pub fn validate(&self) -> Result<(), String> {
-        if !(self.full_well_e.is_finite() && self.full_well_e > 0.0) {
-            return Err(format!("sensor.saturation.full_well_e = {} must be positive", self.full_well_e));
-        }
-        Ok(())
-    }
+    /// The range of every number of this table (checked with the rest of
+    /// the profile, [`crate::profile::CameraProfile::parse`]).
+    pub const LIMITS: &[Limit] = &[Limit::new("sensor.saturation.full_well_e", 1.0, 1000000000.0, "e-")];
 }
 
 /// ADC quantisation of the taps: round to counts, clip at `2^bits - 1`
@@ -117,12 +112,9 @@ impl Default for Quantization {
 }
 
 impl Quantization {
-    pub fn validate(&self) -> Result<(), String> {
-        if !(1..=24).contains(&self.bits) {
-            return Err(format!("sensor.quantization.bits = {} must be 1..=24", self.bits));
-        }
-        Ok(())
-    }
+    /// The range of every number of this table (checked with the rest of
+    /// the profile, [`crate::profile::CameraProfile::parse`]).
+    pub const LIMITS: &[Limit] = &[Limit::new("sensor.quantization.bits", 1.0, 24.0, "bits")];
 
     /// The top ADC code.
     pub fn max_code(&self) -> f64 {

@@ -73,6 +73,7 @@ use rustfft::{Fft, FftPlanner};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use std::sync::{Arc, Mutex};
+use tofpipe_core::tomldoc::{FieldError, Limit};
 
 /// One scattering lobe.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -109,23 +110,24 @@ impl Default for Psf {
 pub const MIN_TAIL_WIDTH_PX: f64 = 2.0;
 
 impl Psf {
-    pub fn validate(&self) -> Result<(), String> {
-        for (name, l) in [("core", &self.core), ("tail", &self.tail)] {
-            for (k, v) in [("weight", l.weight), ("weight_edge", l.weight_edge)] {
-                if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
-                    return Err(format!("sensor.psf.{name}.{k} = {v} must be in 0..=1"));
-                }
-            }
-        }
-        if !(self.core.width_px.is_finite() && self.core.width_px > 0.0) {
-            return Err(format!("sensor.psf.core.width_px = {} must be positive", self.core.width_px));
-        }
-        if !(self.tail.width_px.is_finite() && self.tail.width_px >= MIN_TAIL_WIDTH_PX) {
-            return Err(format!("sensor.psf.tail.width_px = {} must be >= {MIN_TAIL_WIDTH_PX}", self.tail.width_px));
-        }
+    /// The range of every number of this table.
+    pub const LIMITS: &[Limit] = &[
+        Limit::new("sensor.psf.core.weight", 0.0, 1.0, "fraction"),
+        Limit::new("sensor.psf.core.weight_edge", 0.0, 1.0, "fraction"),
+        Limit::new("sensor.psf.core.width_px", 0.01, 100.0, "px"),
+        Limit::new("sensor.psf.tail.weight", 0.0, 1.0, "fraction"),
+        Limit::new("sensor.psf.tail.weight_edge", 0.0, 1.0, "fraction"),
+        Limit::new("sensor.psf.tail.width_px", MIN_TAIL_WIDTH_PX, 1000.0, "px"),
+    ];
+
+    /// The check between fields: the two lobes scatter at most all light.
+    pub fn validate(&self) -> Result<(), FieldError> {
         for (k, v) in [("weight", self.core.weight + self.tail.weight), ("weight_edge", self.core.weight_edge + self.tail.weight_edge)] {
             if v > 1.0 {
-                return Err(format!("sensor.psf.core.{k} + sensor.psf.tail.{k} = {v} must be at most 1"));
+                return Err(FieldError::new(
+                    format!("sensor.psf.tail.{k}"),
+                    format!("{v} - sensor.psf.core.{k}: core and tail together scatter {v} of the light; at most 1"),
+                ));
             }
         }
         Ok(())

@@ -29,6 +29,7 @@
 //! | `electrons_per_count` | e- / count | 1.0 | conversion gain of the read-out chain |
 
 use serde::{Deserialize, Serialize};
+use tofpipe_core::tomldoc::Limit;
 
 /// Light to electrons to counts; see the module table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -52,22 +53,14 @@ impl Radiometry {
         self.electrons_per_unit_s * self.integration_time_s
     }
 
-    pub fn validate(&self) -> Result<(), String> {
-        for (k, v) in [
-            ("electrons_per_unit_s", self.electrons_per_unit_s),
-            ("integration_time_s", self.integration_time_s),
-            ("electrons_per_count", self.electrons_per_count),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("sensor.radiometry.{k} = {v} must be positive"));
-            }
-        }
-        let m = self.demodulation_contrast;
-        if !(m.is_finite() && m > 0.0 && m <= 1.0) {
-            return Err(format!("sensor.radiometry.demodulation_contrast = {m} must be in (0, 1]"));
-        }
-        Ok(())
-    }
+    /// The range of every number of this table (checked with the rest of
+    /// the profile, [`crate::profile::CameraProfile::parse`]).
+    pub const LIMITS: &[Limit] = &[
+        Limit::new("sensor.radiometry.electrons_per_unit_s", 1e-06, 1000000000000000.0, "e-/(unit s)"),
+        Limit::new("sensor.radiometry.integration_time_s", 1e-07, 10.0, "s"),
+        Limit::new("sensor.radiometry.electrons_per_count", 1e-06, 1000000000.0, "e-/count"),
+        Limit::new("sensor.radiometry.demodulation_contrast", 1e-06, 1.0, ""),
+    ];
 }
 
 /// Ambient (non-modulated) light added to every pixel's DC term before the
@@ -91,10 +84,7 @@ impl Ambient {
         if self.enabled { self.level } else { 0.0 }
     }
 
-    pub fn validate(&self) -> Result<(), String> {
-        if !(self.level.is_finite() && self.level >= 0.0) {
-            return Err(format!("sensor.ambient.level = {} must be >= 0", self.level));
-        }
-        Ok(())
-    }
+    /// The range of every number of this table (checked with the rest of
+    /// the profile, [`crate::profile::CameraProfile::parse`]).
+    pub const LIMITS: &[Limit] = &[Limit::new("sensor.ambient.level", 0.0, 1000000.0, "amplitude units")];
 }

@@ -38,6 +38,7 @@
 //! each path would carry phase `n phi_path`.
 
 use serde::{Deserialize, Serialize};
+use tofpipe_core::tomldoc::Limit;
 
 /// Odd harmonics of the correlation waveform (weights relative to the
 /// fundamental).
@@ -58,14 +59,13 @@ pub struct Wiggling {
 }
 
 impl Wiggling {
-    pub fn validate(&self) -> Result<(), String> {
-        for (k, v) in [("h3", self.h3), ("h5", self.h5), ("h7", self.h7)] {
-            if !(v.is_finite() && v.abs() <= 0.5) {
-                return Err(format!("sensor.wiggling.{k} = {v} must be in -0.5..=0.5"));
-            }
-        }
-        Ok(())
-    }
+    /// The range of every number of this table (checked with the rest of
+    /// the profile, [`crate::profile::CameraProfile::parse`]).
+    pub const LIMITS: &[Limit] = &[
+        Limit::new("sensor.wiggling.h3", -0.5, 0.5, ""),
+        Limit::new("sensor.wiggling.h5", -0.5, 0.5, ""),
+        Limit::new("sensor.wiggling.h7", -0.5, 0.5, ""),
+    ];
 
     /// The harmonic weights `[h3, h5, h7]` in use (zeros when off).
     pub fn weights(&self) -> [f64; 3] {

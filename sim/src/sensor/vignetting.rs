@@ -17,6 +17,7 @@
 //!   first leg of such a path left the emitter in another direction.
 
 use serde::{Deserialize, Serialize};
+use tofpipe_core::tomldoc::Limit;
 
 /// Lens fall-off `cos^exponent(theta)`.
 ///
@@ -56,23 +57,16 @@ impl Default for EmitterPattern {
     }
 }
 
-fn check_exponent(key: &str, v: f64) -> Result<(), String> {
-    if !(v.is_finite() && (0.0..=100.0).contains(&v)) {
-        return Err(format!("sensor.{key}.exponent = {v} must be in 0..=100"));
-    }
-    Ok(())
-}
-
 impl Vignetting {
-    pub fn validate(&self) -> Result<(), String> {
-        check_exponent("vignetting", self.exponent)
-    }
+    /// The range of every number of this table (checked with the rest of
+    /// the profile, [`crate::profile::CameraProfile::parse`]).
+    pub const LIMITS: &[Limit] = &[Limit::new("sensor.vignetting.exponent", 0.0, 100.0, "")];
 }
 
 impl EmitterPattern {
-    pub fn validate(&self) -> Result<(), String> {
-        check_exponent("emitter_pattern", self.exponent)
-    }
+    /// The range of every number of this table (checked with the rest of
+    /// the profile, [`crate::profile::CameraProfile::parse`]).
+    pub const LIMITS: &[Limit] = &[Limit::new("sensor.emitter_pattern.exponent", 0.0, 100.0, "")];
 }
 
 /// `cos(theta)^n` per pixel from unit rays (a ray behind the camera, which
