@@ -444,6 +444,11 @@ impl NavConfig {
 
     /// Every numeric field with its valid range and unit, in the order of
     /// the module's table.
+    /// The range of every numeric field (as `tofpipe limits` lists them).
+    pub fn limits() -> Vec<Limit> {
+        NavConfig::default().numeric_fields().into_iter().map(|(l, _)| l).collect()
+    }
+
     fn numeric_fields(&self) -> Vec<(Limit, f64)> {
         let (g, f, fit, l, t) = (&self.gating, &self.filters, &self.fit, &self.landmarks, &self.tracking);
         vec![

@@ -12,6 +12,7 @@ use tofpipe_sim::output::{RenderOptions, render_dataset};
 
 mod bench;
 mod crosscheck;
+mod limits;
 
 /// mimalloc keeps the pages of freed frame buffers for the next frame;
 /// glibc's malloc hands them back to the kernel (frames are a few 100 kB
@@ -138,6 +139,10 @@ enum Command {
         #[arg(long)]
         like_for_like: bool,
     },
+    /// Print the valid range of every number in scenes, camera profiles,
+    /// navigation configurations and dataset.json (Markdown; docs/limits.md
+    /// is this output).
+    Limits,
     /// Measure rendering speed, no file writing: frames per second with frames in flight as `render` runs them, and the latency of one frame at a time.
     Bench {
         /// Scenes to measure (default: scenes/straight.toml and scenes/network.toml).
@@ -295,6 +300,7 @@ fn run(cli: Cli) -> Result<String, String> {
             })?;
             if agree { Ok(text) } else { Err(format!("{text}\ncrosscheck: MISMATCH")) }
         }
+        Command::Limits => Ok(limits::markdown()),
         Command::Bench { scene, camera, seconds, sets, multipath, spp, draws } => match multipath {
             Some(b) => {
                 let path =

@@ -249,3 +249,14 @@ fn a_long_trajectory_costs_nothing_until_rendered() {
     let o = render(&path, &tmp.path().join("all"), &[]);
     assert!(stderr(&o).contains("has 2200001 frames: at most 100000"), "{}", stderr(&o));
 }
+
+#[test]
+fn the_documented_ranges_are_the_ones_checked() {
+    let o = bin().arg("limits").output().unwrap();
+    assert!(o.status.success());
+    let doc = std::fs::read_to_string(root().join("docs/limits.md")).unwrap();
+    assert_eq!(String::from_utf8_lossy(&o.stdout), doc, "docs/limits.md is stale: regenerate it with `tofpipe limits > docs/limits.md`");
+    // Spot checks that the table is the one the checks use.
+    assert!(doc.contains("| `trajectory.fps` | [0.01, 1000] frames/s |"));
+    assert!(doc.contains("| `modulation_hz` | [100000, 1e9] Hz |"));
+}

@@ -19,7 +19,7 @@
 //!
 //! Every number must be finite and within the range of its field:
 //! [`LIMITS`] for the keys above, each sensor stage's `LIMITS` for its own
-//! (`tofpipe profile-limits` prints them all). Out-of-range values are
+//! (`tofpipe limits` prints them all, `docs/limits.md`). Out-of-range values are
 //! errors naming the file and line, or the `--set` that gave them.
 
 use crate::error::{Result, SimError, line_of};

@@ -58,22 +58,8 @@
 //! and the trajectory are built. Ids must be non-empty and unique within
 //! nodes, pipes and obstacles.
 //!
-//! | field | range | unit |
-//! |---|---|---|
-//! | `defaults.diameter_m`, `pipes[].diameter_m` | 0.02 .. 1000 | m |
-//! | `defaults.albedo`, `pipes[].albedo`, `nodes[].end_albedo`, `obstacles[].albedo` | 0 .. 1 | |
-//! | `defaults.bend_radius_m`, `nodes[].bend_radius_m` | 0.01 .. 1000 | m |
-//! | `nodes[].position[]`, `trajectory.poses[].position[]`, `.look_at[]` | -10 000 .. 10 000 | m |
-//! | `trajectory.poses[].up[]` | -1000 .. 1000 | (a direction) |
-//! | `obstacles[].at_m` | 0 .. 20 000 | m |
-//! | `obstacles[].size_m[]` | 0 .. 10 | m |
-//! | `obstacles[].offset_m`, `trajectory.mount.offset_m[]` | -10 .. 10 | m |
-//! | `obstacles[].elevation_m` | 0 .. 10 | m |
-//! | `obstacles[].yaw_deg`, `trajectory.mount.yaw_deg`, `.pitch_deg` | -180 .. 180 | degrees |
-//! | `trajectory.speed_mps` | 0.001 .. 100 | m/s |
-//! | `trajectory.fps` | 0.01 .. 1000 | frames/s |
-//! | `trajectory.start_m`, `trajectory.end_m` | 0 .. 100 000 | m |
-//! | `trajectory.poses[].time_s` | 0 .. 1 000 000 | s |
+//! The ranges are listed, with those of the other formats, in
+//! `docs/limits.md` (the output of `tofpipe limits`).
 
 use crate::error::{Result, SimError, line_of};
 use serde::Deserialize;
@@ -93,7 +79,7 @@ pub const DEFAULT_ALBEDO: f64 = 0.5;
 /// Default bend radius (axis): 1.5 diameters, a long-radius elbow.
 pub const DEFAULT_BEND_RADIUS_M: f64 = 0.60;
 
-/// The range of every number in a scene file (the module's table).
+/// The range of every number in a scene file (`docs/limits.md`).
 pub const LIMITS: &[Limit] = &[
     Limit::new("version", 1.0, VERSION as f64, ""),
     Limit::new("seed", 0.0, i64::MAX as f64, ""),
