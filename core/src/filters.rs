@@ -362,10 +362,10 @@ mod tests {
             })
             .collect();
         f.apply(&range, &mut flags);
-        for i in 0..w * h {
+        for (i, &flag) in flags.iter().enumerate() {
             let col = i % w;
             // Columns 19..=21 touch the jumps; nothing else may be flagged.
-            assert_eq!(flags[i], (19..=21).contains(&col), "col {col}");
+            assert_eq!(flag, (19..=21).contains(&col), "col {col}");
         }
         // A plane tilted 60 degrees from fronto-parallel is seen 30 degrees
         // from grazing, far outside the 5-degree line-up cone: no flags.

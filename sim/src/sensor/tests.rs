@@ -38,8 +38,7 @@ fn ideal_read_out_is_the_exact_demodulation() {
     // The formula of the ideal camera, written out here independently:
     // range = c mod(-arg C, 2 pi) / (4 pi f), amplitude |C|, intensity
     // DC + ambient. Bit-for-bit, since the ideal chain multiplies by 1.
-    let mut cfg = SensorConfig::default();
-    cfg.ambient = Ambient { enabled: true, level: 0.125 };
+    let cfg = SensorConfig { ambient: Ambient { enabled: true, level: 0.125 }, ..Default::default() };
     let (w, h) = (16, 8);
     let mut l = LightImage::zeros(w, h);
     let mut r = rand_pcg::Pcg64Mcg::seed_from_u64(3);
@@ -250,8 +249,7 @@ fn wiggling_is_periodic_in_c_over_8f_with_the_derived_amplitude() {
     let errors = |h3: f64, h5: f64| -> Vec<f64> {
         // DC = 2 |C|: the taps B + A g stay positive (with DC = |C| the
         // harmonics would push g below -1 and the taps would clip at 0).
-        let mut cfg = SensorConfig::default();
-        cfg.wiggling = Wiggling { enabled: true, h3, h5, h7: 0.0 };
+        let cfg = SensorConfig { wiggling: Wiggling { enabled: true, h3, h5, h7: 0.0 }, ..Default::default() };
         let mut l = LightImage::zeros(n, 1);
         let truth: Vec<f64> = (0..n).map(|i| (i as f64 + 0.5) * dmax / n as f64).collect();
         for (p, &d) in truth.iter().enumerate() {
@@ -385,8 +383,7 @@ fn a_bright_near_object_pulls_dim_far_pixels_closer_as_the_kernel_predicts() {
     // front of a dim wall at 3 m (albedo 0.3: amplitude 0.033). Prediction
     // from the direct sum of the documented kernel; read-out with PSF only.
     let (w, h) = (48, 36);
-    let mut cfg = SensorConfig::default();
-    cfg.psf = test_psf();
+    let cfg = SensorConfig { psf: test_psf(), ..Default::default() };
     let mut l = LightImage::zeros(w, h);
     let bright = |x: usize, y: usize| (18..30).contains(&x) && (12..24).contains(&y);
     for y in 0..h {
@@ -434,15 +431,17 @@ fn a_bright_near_object_pulls_dim_far_pixels_closer_as_the_kernel_predicts() {
 #[test]
 fn fixed_pattern_shifts_range_by_the_offset_map_and_scales_amplitude() {
     let (w, h) = (40, 30);
-    let mut cfg = SensorConfig::default();
-    cfg.fpn = Fpn {
-        enabled: true,
-        seed: 4,
-        offset_smooth_m: 0.01,
-        offset_radial_m: 0.02,
-        offset_pixel_m: 0.005,
-        gain_smooth: 0.03,
-        gain_pixel: 0.01,
+    let cfg = SensorConfig {
+        fpn: Fpn {
+            enabled: true,
+            seed: 4,
+            offset_smooth_m: 0.01,
+            offset_radial_m: 0.02,
+            offset_pixel_m: 0.005,
+            gain_smooth: 0.03,
+            gain_pixel: 0.01,
+        },
+        ..Default::default()
     };
     let camera = cam(w, h);
     let maps = fpn::FpnMaps::generate(&cfg.fpn, w, h, camera.cx, camera.cy);
