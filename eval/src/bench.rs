@@ -2,6 +2,7 @@
 //! them) and one-frame latency of the renderer
 //! (no file writing), on all cores rayon finds, release build.
 
+use crate::error::Result;
 use rayon::prelude::*;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -9,16 +10,16 @@ use tofpipe_sim::profile::CameraProfile;
 use tofpipe_sim::render::Renderer;
 use tofpipe_sim::scene::Scene;
 
-pub fn run(scenes: &[PathBuf], camera: &str, sets: &[String], seconds: f64) -> Result<String, String> {
+pub fn run(scenes: &[PathBuf], camera: &str, sets: &[String], seconds: f64) -> Result<String> {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
     let scenes: Vec<PathBuf> =
         if scenes.is_empty() { vec![root.join("scenes/straight.toml"), root.join("scenes/network.toml")] } else { scenes.to_vec() };
     let mut out = format!("{} threads, camera {camera} {}\n", rayon::current_num_threads(), sets.join(" "));
     for path in scenes {
-        let scene = Scene::load(&path).map_err(|e| e.to_string())?;
-        let profile = CameraProfile::load(camera, sets).map_err(|e| e.to_string())?;
+        let scene = Scene::load(&path)?;
+        let profile = CameraProfile::load(camera, sets)?;
         let t0 = Instant::now();
-        let r = Renderer::new(&scene, profile).map_err(|e| e.to_string())?;
+        let r = Renderer::new(&scene, profile)?;
         let build = t0.elapsed().as_secs_f64();
         let n = r.len();
         // One ray per pixel without sub-pixel rays; with them (adaptive or
@@ -28,11 +29,11 @@ pub fn run(scenes: &[PathBuf], camera: &str, sets: &[String], seconds: f64) -> R
         // Warm up, then render frames round-robin over the trajectory: one
         // at a time (each spread over all threads: the latency of a frame),
         // and several in flight as `tofpipe render` runs them (throughput).
-        let _ = r.render(0, 0).map_err(|e| e.to_string())?;
+        let _ = r.render(0, 0)?;
         let t0 = Instant::now();
         let mut frames = 0usize;
         while t0.elapsed().as_secs_f64() < seconds / 2.0 {
-            let _ = r.render(frames % n, 0).map_err(|e| e.to_string())?;
+            let _ = r.render(frames % n, 0)?;
             frames += 1;
         }
         let latency = t0.elapsed().as_secs_f64() / frames as f64;
@@ -40,7 +41,7 @@ pub fn run(scenes: &[PathBuf], camera: &str, sets: &[String], seconds: f64) -> R
         let batch = 4 * rayon::current_num_threads();
         let mut done = 0usize;
         while t0.elapsed().as_secs_f64() < seconds / 2.0 {
-            (done..done + batch).into_par_iter().try_for_each(|i| r.render(i % n, 0).map(|_| ())).map_err(|e| e.to_string())?;
+            (done..done + batch).into_par_iter().try_for_each(|i| r.render(i % n, 0).map(|_| ()))?;
             done += batch;
         }
         let dt = t0.elapsed().as_secs_f64();
@@ -50,7 +51,7 @@ pub fn run(scenes: &[PathBuf], camera: &str, sets: &[String], seconds: f64) -> R
         let t1 = Instant::now();
         let mut traced = 0usize;
         while t1.elapsed().as_secs_f64() < seconds / 2.0 {
-            let pose = r.pose(traced % n).map_err(|e| e.to_string())?;
+            let pose = r.pose(traced % n)?;
             let _ = r.render_light(&pose, 0, traced as u64);
             traced += 1;
         }
@@ -77,10 +78,10 @@ pub fn run(scenes: &[PathBuf], camera: &str, sets: &[String], seconds: f64) -> R
 /// is the noise of the estimate. Reported: its median and 95th percentile
 /// over the pixels, the time per frame, and the S (and time) at which the
 /// median reaches the target, from the 1/sqrt(S) law.
-pub fn multipath(scene: &std::path::Path, bounces: u32, spps: &[u32], draws: usize, target_mm: f64) -> Result<String, String> {
-    let scene_file = Scene::load(scene).map_err(|e| e.to_string())?;
-    let profile = CameraProfile::load("ideal", &[]).map_err(|e| e.to_string())?;
-    let mut r = Renderer::new(&scene_file, profile).map_err(|e| e.to_string())?;
+pub fn multipath(scene: &std::path::Path, bounces: u32, spps: &[u32], draws: usize, target_mm: f64) -> Result<String> {
+    let scene_file = Scene::load(scene)?;
+    let profile = CameraProfile::load("ideal", &[])?;
+    let mut r = Renderer::new(&scene_file, profile)?;
     let mut out = format!("{} threads, {} indirect bounce(s), {} draws per setting\n", rayon::current_num_threads(), bounces, draws);
     let points = multipath_noise(&mut r, 0, bounces, spps, draws)?;
     for p in &points {
@@ -126,7 +127,7 @@ impl NoisePoint {
 /// The measurement of [`multipath`] on a prepared renderer (any geometry,
 /// any sub-pixel setting): frame `index`, `bounces` indirect bounces, for
 /// each S of `spps` `draws` frames with different seeds.
-pub fn multipath_noise(r: &mut Renderer, index: usize, bounces: u32, spps: &[u32], draws: usize) -> Result<Vec<NoisePoint>, String> {
+pub fn multipath_noise(r: &mut Renderer, index: usize, bounces: u32, spps: &[u32], draws: usize) -> Result<Vec<NoisePoint>> {
     let mut points = Vec::new();
     for &s in spps {
         r.multipath = Some((bounces, s));
@@ -135,8 +136,8 @@ pub fn multipath_noise(r: &mut Renderer, index: usize, bounces: u32, spps: &[u32
         let mut sum2 = vec![0.0f64; n];
         let t0 = Instant::now();
         for k in 0..draws {
-            let f = r.render(index, 1000 + k as u64).map_err(|e| e.to_string())?.frame;
-            let (a, b) = (f.channel("range").map_err(|e| e.to_string())?, f.channel("gt.range_direct").map_err(|e| e.to_string())?);
+            let f = r.render(index, 1000 + k as u64)?.frame;
+            let (a, b) = (f.channel("range")?, f.channel("gt.range_direct")?);
             for i in 0..n {
                 let e = (a[i] - b[i]) as f64;
                 sum[i] += e;

@@ -888,7 +888,7 @@ fn timing(scene: &Scene, mesh: &Mesh, opt: &Options, mi: &Side, f: f64) -> Resul
     let curve = |r: &mut Renderer| -> Result<Vec<NoisePoint>, String> {
         let mut pts = Vec::new();
         for &s in &opt.timing {
-            pts.extend(bench::multipath_noise(r, opt.frame, 1, &[s], opt.timing_draws)?);
+            pts.extend(bench::multipath_noise(r, opt.frame, 1, &[s], opt.timing_draws).map_err(|e| e.to_string())?);
             if pts.last().is_some_and(|p| p.median_mm < TIMING_TARGET_MM) {
                 break;
             }
@@ -1041,7 +1041,12 @@ fn python_path(opt: &Options) -> Result<PathBuf, String> {
     Ok(py)
 }
 
-pub fn run(opt: &Options) -> Result<(String, bool), String> {
+/// Runs the cross-check; `Ok((report, agree))`.
+pub fn run(opt: &Options) -> crate::error::Result<(String, bool)> {
+    run_steps(opt).map_err(crate::error::EvalError::Crosscheck)
+}
+
+fn run_steps(opt: &Options) -> Result<(String, bool), String> {
     let t_all = Instant::now();
     let perturb = parse_perturb(&opt.perturb)?;
     std::fs::create_dir_all(&opt.out).map_err(|e| format!("{}: {e}", opt.out.display()))?;

@@ -2,6 +2,7 @@
 //! run the demo and the benchmarks.
 
 use clap::{Parser, Subcommand};
+use error::EvalError;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -12,6 +13,7 @@ use tofpipe_sim::output::{RenderOptions, render_dataset};
 
 mod bench;
 mod crosscheck;
+mod error;
 mod limits;
 
 /// mimalloc keeps the pages of freed frame buffers for the next frame;
@@ -207,7 +209,7 @@ fn interrupt_flag() -> Arc<AtomicBool> {
         .clone()
 }
 
-fn render(opts: &RenderOptions) -> Result<String, String> {
+fn render(opts: &RenderOptions) -> Result<String, EvalError> {
     let bar = progress_bar(0, "render");
     let t0 = std::time::Instant::now();
     let opts = RenderOptions { cancel: Some(interrupt_flag()), ..opts.clone() };
@@ -222,7 +224,7 @@ fn render(opts: &RenderOptions) -> Result<String, String> {
             eprintln!("error: {e}");
             std::process::exit(EXIT_INTERRUPTED.into());
         }
-        Err(e) => return Err(e.to_string()),
+        Err(e) => return Err(e.into()),
     };
     for n in &summary.notes {
         eprintln!("note: {n}");
@@ -240,7 +242,7 @@ fn render(opts: &RenderOptions) -> Result<String, String> {
     ))
 }
 
-fn run(cli: Cli) -> Result<String, String> {
+fn run(cli: Cli) -> Result<String, EvalError> {
     match cli.command {
         Command::Render { scene, out, camera, frames, seed, sets, no_preview } => {
             render(&RenderOptions { scene, out, camera, sets, frames, seed, previews: !no_preview, cancel: None })
@@ -251,10 +253,10 @@ fn run(cli: Cli) -> Result<String, String> {
             render(&RenderOptions { scene, out, camera, sets: Vec::new(), frames: None, seed: None, previews: true, cancel: None })
         }
         Command::Mesh { scene, out, segments } => {
-            let s = tofpipe_sim::scene::Scene::load(&scene).map_err(|e| e.to_string())?;
-            let net = tofpipe_sim::network::Network::build(&s).map_err(|e| e.to_string())?;
-            let mesh = tofpipe_sim::mesh::tessellate(&net, segments).map_err(|e| e.to_string())?;
-            mesh.write_ply(&out).map_err(|e| e.to_string())?;
+            let s = tofpipe_sim::scene::Scene::load(&scene)?;
+            let net = tofpipe_sim::network::Network::build(&s)?;
+            let mesh = tofpipe_sim::mesh::tessellate(&net, segments)?;
+            mesh.write_ply(&out)?;
             Ok(format!(
                 "wrote {} triangles ({} segments, sagitta {:.1} um) to {}",
                 mesh.triangles.len(),
@@ -298,7 +300,7 @@ fn run(cli: Cli) -> Result<String, String> {
                 timing_draws,
                 like_for_like,
             })?;
-            if agree { Ok(text) } else { Err(format!("{text}\ncrosscheck: MISMATCH")) }
+            if agree { Ok(text) } else { Err(EvalError::Mismatch(text)) }
         }
         Command::Limits => Ok(limits::markdown()),
         Command::Bench { scene, camera, seconds, sets, multipath, spp, draws } => match multipath {

@@ -18,12 +18,12 @@ use tofpipe_core::nav::{navigate, write_run};
 use tofpipe_core::recording::{FrameSource, Recording, RecordingKind};
 
 /// Runs the navigator; returns a one-line summary or an error message.
-pub fn run(data: &Path, out: &Path, config: Option<&Path>, debug: bool) -> Result<String, String> {
-    let rec = Recording::open(data).map_err(|e| e.to_string())?;
+pub fn run(data: &Path, out: &Path, config: Option<&Path>, debug: bool) -> crate::error::Result<String> {
+    let rec = Recording::open(data)?;
     let base = rec.default_config();
     let (cfg, cfg_name) = match config {
         Some(p) => {
-            let cfg = NavConfig::load_over(p, &base).map_err(|e| e.to_string())?;
+            let cfg = NavConfig::load_over(p, &base)?;
             let over = if rec.kind() == RecordingKind::Mesa { " over the raw-count defaults" } else { "" };
             (cfg, format!("{}{over}", p.display()))
         }
@@ -35,8 +35,8 @@ pub fn run(data: &Path, out: &Path, config: Option<&Path>, debug: bool) -> Resul
             (base, name.to_string())
         }
     };
-    let run = navigate(&rec, &cfg, debug).map_err(|e| e.to_string())?;
-    write_run(out, &run, debug).map_err(|e| e.to_string())?;
+    let run = navigate(&rec, &cfg, debug)?;
+    write_run(out, &run, debug)?;
     let failures = run.detections.iter().filter(|d| d.model.is_none()).count();
     let landmarks: usize = run.detections.iter().map(|d| d.landmarks.len()).sum();
     let confirmed = run.tracks.iter().filter(|t| t.confirmed).count();
