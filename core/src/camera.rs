@@ -196,24 +196,26 @@ impl CameraModel {
         if d.is_zero() {
             return check(-0.5, -0.5).and(check(self.width as f64 - 0.5, self.height as f64 - 0.5)).map(|_| ());
         }
-        for row in samples(self.height) {
-            let mut last = f64::NEG_INFINITY;
-            for col in samples(self.width) {
-                let (x, _) = check(col as f64, row as f64)?;
-                if x <= last {
-                    return Err(format!("the lens model {d:?} folds the image: row {row} turns back at column {col}"));
+        // Along each sampled row x must grow with the column; along each
+        // sampled column y must grow with the row.
+        for along_rows in [true, false] {
+            let (outer, inner) = if along_rows { (self.height, self.width) } else { (self.width, self.height) };
+            for a in samples(outer) {
+                let mut last = f64::NEG_INFINITY;
+                for b in samples(inner) {
+                    let (col, row) = if along_rows { (b, a) } else { (a, b) };
+                    let (x, y) = check(col as f64, row as f64)?;
+                    let c = if along_rows { x } else { y };
+                    if c <= last {
+                        let (line, at) = if along_rows {
+                            (format!("row {row}"), format!("column {col}"))
+                        } else {
+                            (format!("column {col}"), format!("row {row}"))
+                        };
+                        return Err(format!("the lens model {d:?} folds the image: {line} turns back at {at}"));
+                    }
+                    last = c;
                 }
-                last = x;
-            }
-        }
-        for col in samples(self.width) {
-            let mut last = f64::NEG_INFINITY;
-            for row in samples(self.height) {
-                let (_, y) = check(col as f64, row as f64)?;
-                if y <= last {
-                    return Err(format!("the lens model {d:?} folds the image: column {col} turns back at row {row}"));
-                }
-                last = y;
             }
         }
         Ok(())
