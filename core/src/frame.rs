@@ -118,7 +118,8 @@ impl Frame {
     }
 
     /// Reads a frame written by [`Frame::write_exr`] (or any scan-line or
-    /// tiled EXR whose first layer holds f32, f16 or u32 channels).
+    /// tiled EXR whose first layer holds f32, f16 or u32 channels, in any
+    /// compression but DWAA/DWAB, up to [`MAX_EXR_SAMPLES`] samples).
     pub fn read_exr(path: &Path) -> Result<Frame> {
         let file = std::fs::File::open(path).map_err(|e| CoreError::io(path, e))?;
         Self::read_exr_from(std::io::BufReader::new(file), path)
@@ -138,7 +139,7 @@ impl Frame {
         use exr::prelude::*;
         let exr_err = |e: exr::error::Error| CoreError::Exr { path: path.to_path_buf(), message: e.to_string() };
         let chunks = exr::block::read(reader, false).map_err(exr_err)?;
-        check_exr_size(chunks.headers(), path)?;
+        check_exr_headers(chunks.headers(), path)?;
         let image = read()
             .no_deep_data()
             .largest_resolution_level()
@@ -178,23 +179,31 @@ impl Frame {
 /// frame holds some 25 000 pixels times 10 to 20 channels.
 pub const MAX_EXR_SAMPLES: usize = 1 << 26;
 
-/// Rejects an EXR whose layers together hold more than [`MAX_EXR_SAMPLES`]
-/// samples, naming the file and the layer that passes the limit.
-fn check_exr_size(headers: &[exr::meta::header::Header], path: &Path) -> Result<()> {
+/// Checks the headers of an EXR before its pixels are decoded: the layers
+/// together hold at most [`MAX_EXR_SAMPLES`] samples, and no layer is DWAA
+/// or DWAB compressed (the exr crate's DWA decoder allocates whatever size
+/// the compressed data claims, gigabytes for a corrupt block of a few
+/// bytes; tofpipe writes ZIP, and DWA is lossy, unfit for ranges anyway).
+/// Errors name the file and the layer.
+fn check_exr_headers(headers: &[exr::meta::header::Header], path: &Path) -> Result<()> {
+    let invalid = |message: String| CoreError::Invalid { path: path.to_path_buf(), message };
     let mut total: usize = 0;
     for (i, h) in headers.iter().enumerate() {
+        let name = h.own_attributes.layer_name.as_ref().map_or_else(|| format!("layer {i}"), |n| format!("layer {i} `{n}`"));
+        if matches!(h.compression, exr::compression::Compression::DWAA(_) | exr::compression::Compression::DWAB(_)) {
+            return Err(invalid(format!(
+                "EXR {name} uses {}, which tofpipe does not read (use ZIP, PIZ or no compression)",
+                h.compression
+            )));
+        }
         let (w, ht, n) = (h.layer_size.width(), h.layer_size.height(), h.channels.list.len());
         let samples = w.checked_mul(ht).and_then(|p| p.checked_mul(n)).unwrap_or(usize::MAX);
         total = total.saturating_add(samples);
         if total > MAX_EXR_SAMPLES {
-            let name = h.own_attributes.layer_name.as_ref().map_or_else(|| format!("layer {i}"), |n| format!("layer {i} `{n}`"));
-            let before = if i == 0 || samples > MAX_EXR_SAMPLES { String::new() } else { " (with the layers before it)".to_string() };
-            return Err(CoreError::Invalid {
-                path: path.to_path_buf(),
-                message: format!(
-                    "EXR {name} is {w} x {ht} pixels with {n} channels{before}: more than the {MAX_EXR_SAMPLES} samples a frame may hold"
-                ),
-            });
+            let before = if i == 0 || samples > MAX_EXR_SAMPLES { "" } else { " (with the layers before it)" };
+            return Err(invalid(format!(
+                "EXR {name} is {w} x {ht} pixels with {n} channels{before}: more than the {MAX_EXR_SAMPLES} samples a frame may hold"
+            )));
         }
     }
     Ok(())
@@ -275,6 +284,32 @@ mod tests {
         // match the header, which the EXR reader reports or fills in).
         let e = Frame::read_exr_bytes(&exr_claiming_width(64)).map(|f| f.width);
         assert!(!matches!(e, Err(CoreError::Invalid { .. })), "{e:?}");
+    }
+
+    /// Found by the `exr` fuzz target: a DWAB tile whose section sizes
+    /// claim gigabytes made the exr crate's DWA decoder allocate 4 GiB
+    /// (fuzz/regressions/exr/). DWA-compressed files are now refused from
+    /// the header, before any block is decoded.
+    #[test]
+    fn dwa_compressed_exr_is_refused_from_the_header() {
+        use exr::prelude::*;
+        for compression in [Compression::DWAA(None), Compression::DWAB(None)] {
+            let data: Vec<f32> = (0..32 * 16).map(|i| 1.0 + i as f32 * 0.01).collect();
+            let layer = Layer::new(
+                (32, 16),
+                LayerAttributes::default(),
+                Encoding { compression, blocks: Blocks::ScanLines, line_order: LineOrder::Increasing },
+                AnyChannels::sort(SmallVec::from_vec(vec![AnyChannel::new("range", FlatSamples::F32(data))])),
+            );
+            let mut bytes = std::io::Cursor::new(Vec::new());
+            Image::from_layer(layer).write().non_parallel().to_buffered(&mut bytes).unwrap();
+            let e = Frame::read_exr_bytes(bytes.get_ref()).unwrap_err();
+            assert!(matches!(e, CoreError::Invalid { .. }), "{e:?}");
+            assert_eq!(
+                e.to_string(),
+                format!("<memory>: EXR layer 0 uses {compression}, which tofpipe does not read (use ZIP, PIZ or no compression)")
+            );
+        }
     }
 
     #[test]

@@ -4,12 +4,9 @@
 //! - [`TomlDoc::line_of`]: the line of a field given by its dotted path
 //!   (`sensor.psf.core.weight`, `obstacles[2].offset_m`), so that an error
 //!   found after deserialising (a value out of range) still names its line;
-//! - [`TomlDoc::first_non_finite`]: the first `nan` or `inf` anywhere in the
-//!   document, with its field and line. TOML allows both; no number that
-//!   tofpipe reads may be either, so they are rejected before any struct
-//!   sees them;
-//! - [`Limit`] and [`check_limits`]: every number of a document held
-//!   against a table of documented closed intervals, one entry per field
+//! - [`Limit`] and [`check_limits`]: every number of a document (TOML allows
+//!   `nan` and `inf`; no number tofpipe reads may be either) held
+//!   against a table of documented intervals, one entry per field
 //!   (`nodes[].position[]`: `[]` stands for any array index), so that a
 //!   file format's ranges are written down once, next to its schema, and
 //!   serve both the check and its documentation;
@@ -53,11 +50,6 @@ pub fn fmt_num(v: f64) -> String {
 /// message, e.g. "m").
 pub fn check_range(field: &str, value: f64, lo: f64, hi: f64, unit: &'static str) -> Result<(), FieldError> {
     Limit { path: "", lo, hi, lo_open: false, unit }.check(field, value)
-}
-
-/// Checks that `value` is finite and within `(0, hi]`.
-pub fn check_positive(field: &str, value: f64, hi: f64, unit: &'static str) -> Result<(), FieldError> {
-    Limit { path: "", lo: 0.0, hi, lo_open: true, unit }.check(field, value)
 }
 
 /// The documented range of one numeric field: `[lo, hi]`, or `(lo, hi]`
@@ -231,28 +223,6 @@ impl<'a> TomlDoc<'a> {
         }
         span.map(|s| line_of_offset(self.text, s.start))
     }
-
-    /// The first float in the document that is `nan` or infinite: its dotted
-    /// path, line and text.
-    pub fn first_non_finite(&self) -> Option<(String, usize, String)> {
-        fn walk(prefix: &str, v: &Spanned<DeValue<'_>>, text: &str) -> Option<(String, usize, String)> {
-            match v.get_ref() {
-                DeValue::Float(f) => {
-                    let s = f.as_str();
-                    let bad = s.contains("nan") || s.contains("inf");
-                    bad.then(|| (prefix.to_string(), line_of_offset(text, v.span().start), s.to_string()))
-                }
-                DeValue::Table(t) => t.iter().find_map(|(k, v)| {
-                    let key = k.get_ref().as_ref();
-                    let p = if prefix.is_empty() { key.to_string() } else { format!("{prefix}.{key}") };
-                    walk(&p, v, text)
-                }),
-                DeValue::Array(a) => a.iter().enumerate().find_map(|(i, v)| walk(&format!("{prefix}[{i}]"), v, text)),
-                _ => None,
-            }
-        }
-        self.root.get_ref().iter().find_map(|(k, v)| walk(k.get_ref().as_ref(), v, self.text))
-    }
 }
 
 #[cfg(test)]
@@ -275,16 +245,6 @@ mod tests {
     }
 
     #[test]
-    fn first_non_finite_names_field_and_line() {
-        let doc = TomlDoc::parse(TEXT).unwrap();
-        assert_eq!(doc.first_non_finite(), Some(("d[1].e".into(), 7, "nan".into())));
-        let doc = TomlDoc::parse("x = [1.0, +inf]\n").unwrap();
-        assert_eq!(doc.first_non_finite(), Some(("x[1]".into(), 1, "+inf".into())));
-        // 1e300 is finite: a range check, not this one, rejects it.
-        assert_eq!(TomlDoc::parse("x = 1e300\n").unwrap().first_non_finite(), None);
-    }
-
-    #[test]
     fn limits_hold_every_number_against_its_pattern() {
         const L: &[Limit] = &[Limit::new("a", 0.0, 2.0, "m"), Limit::new("d[].e", -1.0, 5.0, ""), Limit::new("d[].f[]", 0.0, 1.0, "")];
         let t: toml::Table = toml::from_str("a = 1.0\n[[d]]\ne = 3\nf = [0.5, 0.25]\n").unwrap();
@@ -303,7 +263,7 @@ mod tests {
         assert!(check_range("x", 0.5, 0.0, 1.0, "").is_ok());
         assert_eq!(check_range("x", f64::NAN, 0.0, 1.0, "").unwrap_err().message, "NaN is not a finite number; valid: [0, 1]");
         assert_eq!(check_range("x", 2.0, 0.0, 1.0, "m").unwrap_err().to_string(), "x: 2 is out of range; valid: [0, 1] m");
-        assert_eq!(check_positive("x", 0.0, 1e300, "").unwrap_err().to_string(), "x: 0 is out of range; valid: (0, 1e300]");
-        assert!(check_positive("x", 1e-9, 1.0, "").is_ok());
+        assert_eq!(Limit::above("x", 0.0, 1e300, "").check("x", 0.0).unwrap_err().to_string(), "x: 0 is out of range; valid: (0, 1e300]");
+        assert!(Limit::above("x", 0.0, 1.0, "").check("x", 1e-9).is_ok());
     }
 }

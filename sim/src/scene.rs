@@ -327,3 +327,81 @@ impl Scene {
         self.path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A scene that writes every numeric field of the format, once with a
+    /// route and once with explicit poses.
+    const EVERY_FIELD: &str = r#"format = "tofpipe-scene"
+version = 1
+seed = 3
+[defaults]
+diameter_m = 0.4
+albedo = 0.5
+bend_radius_m = 0.6
+[[nodes]]
+id = "a"
+position = [0.0, 0.0, 0.0]
+end_albedo = 0.3
+[[nodes]]
+id = "b"
+position = [3.0, 0.0, 0.0]
+bend_radius_m = 0.7
+[[pipes]]
+id = "p"
+from = "a"
+to = "b"
+diameter_m = 0.4
+albedo = 0.5
+[[obstacles]]
+id = "o"
+pipe = "p"
+kind = "box"
+at_m = 2.0
+size_m = [0.1, 0.1, 0.1]
+yaw_deg = 10.0
+offset_m = 0.01
+elevation_m = 0.0
+albedo = 0.4
+[trajectory]
+route = ["a", "b"]
+speed_mps = 0.3
+fps = 10.0
+start_m = 0.0
+end_m = 1.0
+[trajectory.mount]
+offset_m = [0.0, 0.0]
+yaw_deg = 0.0
+pitch_deg = 0.0
+[[trajectory.poses]]
+position = [0.5, 0.0, 0.0]
+look_at = [1.0, 0.0, 0.0]
+up = [0.0, 0.0, 1.0]
+time_s = 0.0
+"#;
+
+    #[test]
+    fn every_numeric_field_of_the_format_has_a_range() {
+        let table: toml::Table = toml::from_str(EVERY_FIELD).unwrap();
+        assert_eq!(tofpipe_core::tomldoc::unlimited_fields(&table, LIMITS), Vec::<String>::new());
+        // The text holds every field the schema has: it parses strictly.
+        let e = Scene::parse(EVERY_FIELD, Path::new("s.toml")).map(|_| ());
+        assert!(e.is_ok(), "{e:?}");
+    }
+
+    #[test]
+    fn out_of_range_and_nan_values_name_line_and_field() {
+        for (from, to, message) in [
+            ("yaw_deg = 10.0", "yaw_deg = 400.0", "obstacles[0].yaw_deg: 400 is out of range; valid: [-180, 180] degrees"),
+            ("time_s = 0.0", "time_s = nan", "trajectory.poses[0].time_s: NaN is not a finite number; valid: [0, 1e6] s"),
+            ("size_m = [0.1, 0.1, 0.1]", "size_m = [0.1, inf, 0.1]", "obstacles[0].size_m[1]: inf is not a finite number"),
+        ] {
+            let text = EVERY_FIELD.replace(from, to);
+            let line = text.lines().position(|l| l == to).unwrap() + 1;
+            let e = Scene::parse(&text, Path::new("s.toml")).unwrap_err().to_string();
+            assert!(e.starts_with(&format!("s.toml:{line}: {message}")), "{e}");
+        }
+    }
+}
