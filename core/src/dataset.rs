@@ -305,6 +305,15 @@ pub fn parse_meta(text: &str, path: &Path) -> Result<DatasetMeta> {
         if !f.time_s.is_finite() {
             return Err(at(&format!("frames[{i}].time_s"), format!("{} is not a finite number", fmt_num(f.time_s))));
         }
+        // A frame file lies inside the dataset folder: readers open it, and a
+        // render that replaces the dataset deletes it.
+        let inside = Path::new(&f.file).components().all(|c| matches!(c, std::path::Component::Normal(_)));
+        if f.file.is_empty() || !inside {
+            return Err(at(
+                &format!("frames[{i}].file"),
+                format!("{:?} is not a path inside the dataset folder (e.g. \"frames/000000.exr\")", f.file),
+            ));
+        }
     }
     Ok(meta)
 }

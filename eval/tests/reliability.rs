@@ -260,3 +260,24 @@ fn the_documented_ranges_are_the_ones_checked() {
     assert!(doc.contains("| `trajectory.fps` | [0.01, 1000] frames/s |"));
     assert!(doc.contains("| `modulation_hz` | [100000, 1e9] Hz |"));
 }
+
+#[test]
+fn a_dataset_json_that_points_outside_its_folder_is_refused() {
+    // Replacing a dataset deletes the files its dataset.json lists: a list
+    // that reaches outside the folder must not be believed.
+    let tmp = tempfile::tempdir().unwrap();
+    let ds = tmp.path().join("ds");
+    assert!(render(&scene("straight.toml"), &ds, &["--frames", "1"]).status.success());
+    std::fs::write(tmp.path().join("precious.txt"), b"keep").unwrap();
+    std::fs::remove_file(ds.join("frames/000000.exr")).unwrap();
+    let json = std::fs::read_to_string(ds.join("dataset.json")).unwrap();
+    let bad = json.replace("\"frames/000000.exr\"", "\"../precious.txt\"");
+    assert_ne!(bad, json);
+    std::fs::write(ds.join("dataset.json"), &bad).unwrap();
+    let o = render(&scene("straight.toml"), &ds, &["--frames", "1"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("frames[0].file") && stderr(&o).contains("not a path inside the dataset folder"), "{}", stderr(&o));
+    assert_eq!(std::fs::read(tmp.path().join("precious.txt")).unwrap(), b"keep");
+    let o = bin().args(["navigate", "--data"]).arg(&ds).arg("--out").arg(tmp.path().join("run")).output().unwrap();
+    assert!(!o.status.success() && stderr(&o).contains("frames[0].file"), "{}", stderr(&o));
+}
