@@ -119,10 +119,21 @@ fn a_killed_render_is_cleaned_up_by_the_next() {
     child.kill().unwrap();
     child.wait().unwrap();
     assert!(names(tmp.path()).iter().any(|n| n.starts_with(".out.partial-")));
+    // A replaced dataset that a stopped render did not get to remove, and a
+    // folder of that name pattern that holds a file no render writes.
+    let old = tmp.path().join(".out.old-1");
+    std::fs::create_dir_all(old.join("frames")).unwrap();
+    std::fs::write(old.join("dataset.json"), b"{}").unwrap();
+    std::fs::write(old.join("frames/000000.exr"), b"x").unwrap();
+    let odd = tmp.path().join(".out.partial-2");
+    std::fs::create_dir(&odd).unwrap();
+    std::fs::write(odd.join("notes.txt"), b"mine").unwrap();
     let o = render(&scene("straight.toml"), &tmp.path().join("out"), &["--frames", "1"]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("left by an earlier render that did not finish"), "{}", stderr(&o));
-    assert_eq!(names(tmp.path()), ["out"]);
+    assert!(stderr(&o).contains("left ") && stderr(&o).contains(".out.partial-2 in place"), "{}", stderr(&o));
+    assert_eq!(names(tmp.path()), [".out.partial-2", "out"]);
+    assert_eq!(std::fs::read(odd.join("notes.txt")).unwrap(), b"mine");
 }
 
 #[test]

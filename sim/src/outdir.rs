@@ -18,7 +18,8 @@
 //!   `dataset.json` is written. A render that fails or is interrupted
 //!   removes it; one killed outright (SIGKILL, power loss) leaves it, and the
 //!   next render to `DIR` removes it: whoever holds the lock knows that no
-//!   live render owns a partial folder of that name.
+//!   live render owns a partial folder of that name (nor a `.NAME.old-PID`
+//!   folder, a replaced dataset not yet removed).
 //! - The dataset being replaced is moved aside and then removed file by
 //!   file (only the files it lists); a folder that is not empty after that
 //!   is left in place with a warning.
@@ -114,15 +115,18 @@ impl OutDir {
         Ok(())
     }
 
-    /// Removes partial folders of earlier renders to the same `out`: with
-    /// the lock held, none of them belongs to a live render. A folder with
-    /// files that a render does not write is left alone.
+    /// Removes partial folders (and replaced datasets) of earlier renders
+    /// to the same `out`: with the lock held, none of them belongs to a live
+    /// render. A folder with files that a render does not write is left
+    /// alone.
     fn remove_stale_partials(&mut self, parent: &Path, name: &str) -> Result<()> {
-        let prefix = format!(".{name}.partial-");
+        // Partial folders, and replaced datasets a render was stopped from
+        // removing (between its two renames and the removal).
+        let prefixes = [format!(".{name}.partial-"), format!(".{name}.old-")];
         let Ok(entries) = std::fs::read_dir(parent) else { return Ok(()) };
         for e in entries.flatten() {
             let fname = e.file_name().to_string_lossy().into_owned();
-            if !fname.starts_with(&prefix) || !e.path().is_dir() {
+            if !prefixes.iter().any(|p| fname.starts_with(p)) || !e.path().is_dir() {
                 continue;
             }
             let p = e.path();
