@@ -76,7 +76,7 @@ enum Command {
     },
     /// Run the navigation library (pipe fit, landmarks, tracking) over a dataset.
     Navigate {
-        /// Dataset folder (from `tofpipe render`).
+        /// A dataset folder (from `tofpipe render`) or a folder of MESA `.dat` exports (a real SR3000/SR4000 recording).
         #[arg(long)]
         data: PathBuf,
         /// Run folder to write detections.json and tracks.json into.
