@@ -152,8 +152,8 @@ enum Command {
         scene: Vec<PathBuf>,
         #[arg(long, default_value = "ideal")]
         camera: String,
-        /// Seconds to measure each scene for.
-        #[arg(long, default_value_t = 3.0)]
+        /// Seconds to measure each scene for (0.1 to 3600).
+        #[arg(long, default_value_t = 3.0, value_parser = bench_seconds)]
         seconds: f64,
         /// Override a profile value (repeatable), as for `render`.
         #[arg(long = "set", value_name = "KEY=VALUE")]
@@ -170,6 +170,12 @@ enum Command {
         #[arg(long, default_value_t = 6)]
         draws: usize,
     },
+}
+
+/// `--seconds` of `bench`: a finite measuring time, 0.1 s to an hour.
+fn bench_seconds(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|e| format!("{s:?}: {e}"))?;
+    if (0.1..=3600.0).contains(&v) { Ok(v) } else { Err(format!("{s}: give 0.1 to 3600 seconds")) }
 }
 
 fn progress_bar(len: usize, what: &str) -> ProgressBar {
