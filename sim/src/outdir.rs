@@ -48,7 +48,7 @@ pub struct OutDir {
     /// Files of the dataset at `out` that the commit replaces (relative).
     replaces: Option<Vec<PathBuf>>,
     /// Messages for the user (stale partial folders removed, leftovers).
-    pub notes: Vec<String>,
+    notes: Vec<String>,
 }
 
 impl OutDir {
@@ -84,8 +84,9 @@ impl OutDir {
         &self.partial
     }
 
-    /// Puts the finished partial folder in place of `out`.
-    pub fn commit(mut self) -> Result<()> {
+    /// Puts the finished partial folder in place of `out`; returns the
+    /// notes for the user (those of [`OutDir::prepare`] and any of its own).
+    pub fn commit(mut self) -> Result<Vec<String>> {
         let old = self.partial.with_file_name(format!(
             ".{}.old-{}",
             self.out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
@@ -112,7 +113,7 @@ impl OutDir {
                 old.display()
             ));
         }
-        Ok(())
+        Ok(std::mem::take(&mut self.notes))
     }
 
     /// Removes partial folders (and replaced datasets) of earlier renders

@@ -95,8 +95,7 @@ pub fn render_dataset(opts: &RenderOptions, progress: &(dyn Fn(usize, usize) + S
     let count = frame_count(opts.frames, renderer.len(), &opts.scene)?;
     let dir = crate::outdir::OutDir::prepare(&opts.out)?;
     let meta = write_into(&renderer, &scene, opts, seed, count, dir.partial(), progress)?;
-    let notes = dir.notes.clone();
-    dir.commit()?;
+    let notes = dir.commit()?;
     let bytes = dir_size(&opts.out);
     Ok(RenderSummary { out: opts.out.clone(), frames: meta.frames.len(), seed, bytes, notes })
 }
