@@ -57,7 +57,7 @@ enum Command {
         #[arg(long)]
         no_preview: bool,
     },
-    /// Render network.toml (seed 000 Figure 6) into out/demo/ and print what was written.
+    /// Render network.toml (the pipe-navigation paper's Figure 6) into out/demo/ and print what was written.
     Demo {
         #[arg(long, default_value = "out/demo")]
         out: PathBuf,
@@ -82,7 +82,7 @@ enum Command {
         /// Run folder to write detections.json and tracks.json into.
         #[arg(long)]
         out: PathBuf,
-        /// Navigation configuration (TOML); default: the seed 000 values.
+        /// Navigation configuration (TOML); default: the pipe-navigation paper's values (raw counts for a MESA folder).
         #[arg(long)]
         config: Option<PathBuf>,
         /// Also write each frame's deviation image (EXR).
