@@ -11,6 +11,7 @@
 //!
 //! | section      | field                       | default | valid        | unit        | source |
 //! |--------------|-----------------------------|---------|--------------|-------------|--------|
+//! | `pipe`       | `nominal_diameter_m`        | 0.40    | [0, 100]     | m (0: unknown) | the paper's pipe; this crate (see field) |
 //! | `gating`     | `amplitude_per_count`       | 1e-5    | (0, 1e6]     | camera amplitude unit per SR3000 count | this crate (see below) |
 //! | `gating`     | `fit_min_amplitude_counts`  | 3000    | [0, 1e6]     | SR3000 counts | seed 000 section 5.1.2 |
 //! | `gating`     | `fit_max_range_m`           | 1.5     | (0, 100]     | m           | seed 000 section 5.1.2 |
@@ -43,12 +44,19 @@
 //! | `landmarks`  | `max_internal_edge_m`       | 0.10    | (0, 100]     | m           | seed 000 section 5.2 |
 //! | `landmarks`  | `min_edge_ratio`            | 2.0     | [0, 1000]    |             | seed 000 section 5.2 |
 //! | `landmarks`  | `theta_band_m`              | 0.10    | [0, 100]     | m           | this crate (see field) |
+//! | `landmarks`  | `edge_estimate`             | `rim_fit` | `lowest_pixel`, `lowest_pair_midpoint`, `rim_fit` | | paper: `lowest_pixel` (see field) |
+//! | `landmarks`  | `edge_window_deg`           | 30      | (0, 180]     | degrees     | this crate (see field) |
+//! | `landmarks`  | `detrend`                   | true    | bool         |             | this crate (see field); false: paper |
+//! | `landmarks`  | `trend_bin_m`               | 0.10    | (0.001, 10]  | m           | this crate |
+//! | `landmarks`  | `noise_k`                   | 3       | [0, 100]     | sigma       | this crate (see field); 0: paper |
+//! | `landmarks`  | `internal_edge_quantile`    | 0.9     | (0, 1]       |             | this crate (see field); 1: paper |
 //! | `tracking`   | `gate_distance_m`           | 0.10    | (0, 100]     | m           | seed 000 section 3.3 |
 //! | `tracking`   | `gate_angle_deg`            | 23      | (0, 180]     | degrees     | seed 000 section 3.3 |
 //! | `tracking`   | `confirm_frames`            | 5       | [1, 1e6]     | frames      | seed 000 section 3.3 |
 //! | `tracking`   | `max_missed_frames`         | 1       | [0, 1e6]     | frames      | seed 000 section 3.3 |
 //! | `tracking`   | `predict`                   | true    | bool         |             | this crate (see field) |
 //! | `tracking`   | `prediction_window_frames`  | 10      | [1, 1e6]     | frames      | this crate |
+//! | `localisation` | every field              |         |              |             | [`crate::localise`] module docs |
 //!
 //! Fields marked "this crate" are not in the seed; each field's doc says
 //! why it has its default.
@@ -75,6 +83,7 @@
 //! -> 0.005 is the wall at d = 2.7 m.
 
 use crate::error::{CoreError, Result};
+use crate::localise::LocalisationConfig;
 use crate::tomldoc::{Limit, TomlDoc, fmt_num};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -115,6 +124,40 @@ pub const SEED_GATE_ANGLE_DEG: f64 = 23.0;
 pub const SEED_CONFIRM_FRAMES: usize = 5;
 /// Seed 000 section 3.3: landmarks may disappear from single images.
 pub const SEED_MAX_MISSED_FRAMES: usize = 1;
+
+/// What the robot knows of its pipe.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PipeConfig {
+    /// The pipe's true inner diameter (m); 0: unknown. Not used by the
+    /// paper, which measured its 40 cm pipe as about 60 cm. A ToF camera's
+    /// systematic range errors (multipath, wiggling, offsets) stretch or
+    /// shrink the measured points along their rays, which scales the fitted
+    /// radius and every distance alike; knowing the diameter undoes that
+    /// scale: distances along the axis are multiplied by `R / rho(h)`, the
+    /// true radius over the model's radius where it is read (exact for a
+    /// camera on the axis whose errors lie along its rays; the identity on
+    /// ideal frames). The default is the 40 cm pipe of the paper and of the
+    /// scenes in `scenes/`; set your pipe's, or 0 to trust the camera's
+    /// scale.
+    pub nominal_diameter_m: f64,
+}
+
+impl Default for PipeConfig {
+    fn default() -> Self {
+        PipeConfig { nominal_diameter_m: 0.40 }
+    }
+}
+
+impl PipeConfig {
+    /// The factor that turns a model distance `h` into the pipe's true
+    /// scale (1 without a nominal diameter or where the model's radius is
+    /// not positive).
+    pub fn scale_at(&self, model: &crate::fit::PipeModel, h: f64) -> f64 {
+        let rho = model.radius_at(h);
+        if self.nominal_diameter_m > 0.0 && rho > 0.0 { 0.5 * self.nominal_diameter_m / rho } else { 1.0 }
+    }
+}
 
 /// Amplitude and range gates (seed 000 sections 3.1, 3.4, 5.1.2, 5.2).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -323,6 +366,78 @@ pub struct LandmarkConfig {
     /// near edge of a 0.2-0.4 m branch and gives a theta a few degrees
     /// from the opening's centre.
     pub theta_band_m: f64,
+    /// How the landmark's distance is read off the opening's near edge (see
+    /// [`EdgeEstimate`]). Default `rim_fit`; `lowest_pixel` is the paper's.
+    pub edge_estimate: EdgeEstimate,
+    /// Subtract the wall's trend from the deviation image: in bins of
+    /// `trend_bin_m` along h, the median deviation of the valid, unflagged
+    /// pixels within `fit.outlier_threshold_m` of the model (the wall, not
+    /// an opening's far wall) is subtracted from every pixel of the bin. Not
+    /// in the paper. A ToF camera's range error varies with range
+    /// (wiggling, multipath, offsets) in ways a cone follows only to first
+    /// order, and the deviation amplifies any radial misfit by h / r: on
+    /// rendered SR3000 junction frames the wall at 1.0-1.1 m reads 8 cm
+    /// deeper than at 0.4 m, so wall before an opening crossed the 3 cm
+    /// threshold and grew the opening's blob. False: the paper's raw
+    /// deviation.
+    pub detrend: bool,
+    /// Bin length along h of the trend and the noise estimate (m).
+    pub trend_bin_m: f64,
+    /// Scale the deviation threshold with the measured noise: a pixel is a
+    /// candidate when its deviation exceeds `max(deviation_threshold_m,
+    /// noise_k * sigma)`, where sigma is the robust spread (1.4826 MAD) of
+    /// the wall pixels' deviation in its h bin. Not in the paper (0 gives
+    /// its fixed 3 cm). The deviation's noise is the range noise, which
+    /// grows as the wall darkens with distance: on SR3000 frames 3 cm is
+    /// about one sigma at 1.5 m, so far wall pixels crossed it at random
+    /// and made ragged blobs with large internal edges. Ideal frames have
+    /// sigma near 0 and keep 3 cm.
+    pub noise_k: f64,
+    /// The internal edge compared with `max_internal_edge_m` (and in the
+    /// edge ratio) is this quantile of the blob's internal edges; 1 is the
+    /// largest, the paper's rule. Not in the paper: one flying pixel inside
+    /// an opening, from noise or a mixed pixel, is enough for a 10 cm
+    /// internal edge. 0.9 keeps a blob that is smooth but for a tenth of
+    /// its edges; an over-sized blob from a poor fit, which the rule is
+    /// there to reject, has large internal edges throughout.
+    pub internal_edge_quantile: f64,
+    /// Half-width of the theta window around the landmark's theta from
+    /// which `rim_fit` takes its edge pairs (degrees). Over 30 degrees the
+    /// near edge of a branch as wide as the pipe rises by R (1 - cos 30)
+    /// = 2.7 cm, which the parabola follows to 0.6 mm.
+    pub edge_window_deg: f64,
+}
+
+/// Where a landmark's distance comes from. An opening's near edge lies
+/// between its blob's pixels and the wall pixels next to them; its h is
+/// sampled by pixels whose footprint along the wall grows as h^2 (5 cm at
+/// 1.5 m for the SR3000).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EdgeEstimate {
+    /// The h of the blob pixel with the lowest h, on the model surface (the
+    /// pipe-navigation paper, section 3.3): always beyond the edge, by up
+    /// to one footprint.
+    LowestPixel,
+    /// The midpoint between that pixel and its lowest 4-neighbour outside
+    /// the blob (navigation library I). The lowest blob pixel is the one of
+    /// many along the rim that happens to fall closest behind the edge,
+    /// while its outside neighbour lies a whole footprint before it, so the
+    /// midpoint is biased short by up to half a footprint (-23 mm at 1.5 m
+    /// on ideal junction frames, and the tracked speed 3 % low).
+    LowestPairMidpoint,
+    /// A fit of the rim: every edge pair (a blob pixel and a valid
+    /// 4-neighbour outside the blob, lower in h) whose theta lies within
+    /// `edge_window_deg` of the landmark's theta gives the midpoint of its
+    /// two pixels' h; the least-squares parabola h = a + c dtheta^2 through
+    /// them gives the distance a. A pair is chosen by where it lies around
+    /// the rim, not by its h, so the edge falls anywhere between its two
+    /// pixels and the midpoint is unbiased; pairs from several pixel rows
+    /// and columns average the sampling by pixels, so the distance moves
+    /// smoothly from frame to frame instead of in footprint steps. With
+    /// fewer than 3 pairs, all at one offset, or a rim that does not rise
+    /// away from the centre, the pairs' mean.
+    RimFit,
 }
 
 impl Default for LandmarkConfig {
@@ -335,6 +450,12 @@ impl Default for LandmarkConfig {
             max_internal_edge_m: SEED_MAX_INTERNAL_EDGE_M,
             min_edge_ratio: SEED_MIN_EDGE_RATIO,
             theta_band_m: 0.10,
+            edge_estimate: EdgeEstimate::RimFit,
+            edge_window_deg: 30.0,
+            detrend: true,
+            trend_bin_m: 0.10,
+            noise_k: 3.0,
+            internal_edge_quantile: 0.9,
         }
     }
 }
@@ -382,11 +503,27 @@ impl Default for TrackingConfig {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NavConfig {
+    pub pipe: PipeConfig,
     pub gating: GatingConfig,
     pub filters: FilterConfig,
     pub fit: FitConfig,
     pub landmarks: LandmarkConfig,
     pub tracking: TrackingConfig,
+    /// Localisation against a landmark map ([`crate::localise`]); used only
+    /// where a map is given.
+    pub localisation: LocalisationConfig,
+    /// The along-axis view (`[axis_view]`, [`crate::axisview`]).
+    #[serde(default)]
+    pub axis_view: crate::axisview::AxisViewConfig,
+    /// Obstacle detection (`[obstacles]`, [`crate::obstacle`]).
+    #[serde(default)]
+    pub obstacles: crate::obstacle::ObstacleConfig,
+    /// The robot the path is planned for (`[robot]`, [`crate::occupancy`]).
+    #[serde(default)]
+    pub robot: crate::occupancy::RobotConfig,
+    /// Path planning (`[path]`, [`crate::path`]).
+    #[serde(default)]
+    pub path: crate::path::PathConfig,
 }
 
 impl NavConfig {
@@ -480,12 +617,24 @@ impl NavConfig {
             (Limit::above("landmarks.max_internal_edge_m", 0.0, 100.0, "m"), l.max_internal_edge_m),
             (Limit::new("landmarks.min_edge_ratio", 0.0, 1000.0, "(a ratio)"), l.min_edge_ratio),
             (Limit::new("landmarks.theta_band_m", 0.0, 100.0, "m"), l.theta_band_m),
+            (Limit::above("landmarks.edge_window_deg", 0.0, 180.0, "degrees"), l.edge_window_deg),
+            (Limit::above("landmarks.trend_bin_m", 0.001, 10.0, "m"), l.trend_bin_m),
+            (Limit::new("landmarks.noise_k", 0.0, 100.0, "sigma"), l.noise_k),
+            (Limit::above("landmarks.internal_edge_quantile", 0.0, 1.0, "(a quantile)"), l.internal_edge_quantile),
+            (Limit::new("pipe.nominal_diameter_m", 0.0, 100.0, "m (0: unknown)"), self.pipe.nominal_diameter_m),
             (Limit::above("tracking.gate_distance_m", 0.0, 100.0, "m"), t.gate_distance_m),
             (Limit::above("tracking.gate_angle_deg", 0.0, 180.0, "degrees"), t.gate_angle_deg),
             (Limit::new("tracking.confirm_frames", 1.0, 1e6, "frames"), t.confirm_frames as f64),
             (Limit::new("tracking.max_missed_frames", 0.0, 1e6, "frames"), t.max_missed_frames as f64),
             (Limit::new("tracking.prediction_window_frames", 1.0, 1e6, "frames"), t.prediction_window_frames as f64),
         ]
+        .into_iter()
+        .chain(self.localisation.numeric_fields())
+        .chain(self.axis_view.numeric_fields())
+        .chain(self.obstacles.numeric_fields())
+        .chain(self.robot.numeric_fields())
+        .chain(self.path.numeric_fields())
+        .collect()
     }
 
     /// Validates; `text` (the TOML the configuration came from, if any)
@@ -502,6 +651,7 @@ impl NavConfig {
         for (limit, v) in self.numeric_fields() {
             limit.check(limit.path, v).map_err(|e| bad(&e.field, e.message))?;
         }
+        self.localisation.check().map_err(|e| bad(&e.field, e.message))?;
         let fit = &self.fit;
         if fit.min_radius_m >= fit.max_radius_m {
             // Reported where the file sets the minimum, else the maximum

@@ -167,6 +167,11 @@ pub struct FrameTruth {
     /// The current run's axis in the camera frame (seed 000 Figure 1), or
     /// `None` where it does not cross the focal plane.
     pub pipe_axis: Option<PipeAxis>,
+    /// The camera's true position along its route: arc length in metres
+    /// from the route's first node (what [`crate::localise`] estimates).
+    /// `None` for explicit poses, and in datasets written before it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub route_arc_m: Option<f64>,
 }
 
 /// One frame's entry in `dataset.json`.

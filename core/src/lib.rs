@@ -26,6 +26,7 @@
 //!
 //! `core` never depends on the simulator.
 
+pub mod axisview;
 pub mod camera;
 pub mod config;
 pub mod dataset;
@@ -34,8 +35,13 @@ pub mod filters;
 pub mod fit;
 pub mod frame;
 pub mod fsutil;
+pub mod localise;
+pub mod map;
 pub mod mesa;
 pub mod nav;
+pub mod obstacle;
+pub mod occupancy;
+pub mod path;
 pub mod pipe;
 pub mod recording;
 pub mod synth;

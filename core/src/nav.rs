@@ -24,26 +24,34 @@
 //!    opening lets the ray run on behind the wall, so openings deviate
 //!    positively; obstacles and end walls, in front of the model,
 //!    negatively and are not landmark candidates.
-//! 5. Pixels deviating by more than `deviation_threshold_m` form 8-connected
+//!    The wall's trend along h (per 10 cm bin, a robust quadratic through
+//!    the bins' median deviation of wall pixels) is subtracted, and the
+//!    wall's noise measured (`landmarks.detrend`, `landmarks.noise_k`).
+//! 5. Pixels deviating by more than `deviation_threshold_m`, or `noise_k`
+//!    sigma of the wall's noise where that is more, form 8-connected
 //!    blobs; blobs of `min_blob_pixels` or more are classified by 3D area,
 //!    adjacent and internal edges (seed 000 sections 3.2 and 5.2, see
-//!    [`BlobFeatures`]).
-//! 6. A landmark's position is its blob pixel with the lowest h (seed 000
-//!    section 3.3), taken at `A`, its theta averaged over the blob's pixels
-//!    within `theta_band_m` in h of it (not in the seed; see
-//!    [`crate::config::LandmarkConfig::theta_band_m`]), where that ray crosses the pipe surface
-//!    (and refined to the midpoint with its nearest-in-h neighbour outside
-//!    the blob, as the edge lies between the two):
-//!    the measured point `C` lies on the branch's far wall, up to a branch
-//!    diameter beyond the opening, while `A` is the opening's near edge.
-//!    `r_m` is the measured point's distance from the axis.
+//!    [`BlobFeatures`]; the internal edge is a quantile,
+//!    `internal_edge_quantile`). Every kept blob is reported as a
+//!    [`Candidate`] with the rule that rejected it.
+//! 6. A landmark's theta is the circular mean of its blob's pixels within
+//!    `theta_band_m` in h of its lowest-h pixel (not in the seed; see
+//!    [`crate::config::LandmarkConfig::theta_band_m`]); its distance comes
+//!    from the rim, by `landmarks.edge_estimate` (see
+//!    [`crate::config::EdgeEstimate`]): by default a parabola through the
+//!    midpoints of the edge pairs (blob pixel, lower wall pixel) around the
+//!    rim, scaled to the nominal pipe radius (`pipe.nominal_diameter_m`).
+//!    The measured point `C` of a blob pixel lies on the branch's far
+//!    wall, up to a branch diameter beyond the opening, so positions are
+//!    taken where rays meet the model (`A`) or on the wall next to the
+//!    rim. `r_m` is the measured point's distance from the axis.
 //! 7. Tracking ([`crate::track`]).
 //!
 //! [`navigate`] runs the pipeline over any [`FrameSource`]: a dataset or a
 //! folder of MESA exports ([`crate::recording::Recording`]).
 
 use crate::camera::CameraModel;
-use crate::config::NavConfig;
+use crate::config::{EdgeEstimate, NavConfig};
 use crate::dataset::Dataset;
 use crate::error::{CoreError, Result};
 use crate::filters::{JumpEdgeFilter, NEIGHBOURS, median_of_least_span, valid_range};
@@ -51,7 +59,7 @@ use crate::fit::{Fit, FitFailure, FitPoints, FitSettings, Loss, ModelKind, PipeM
 use crate::frame::{Frame, channels};
 use crate::fsutil::write_json_atomic;
 use crate::recording::{FrameSource, NAV_CHANNELS, require_channels};
-use crate::track::{Track, Tracker};
+use crate::track::{Track, Tracker, angle_diff};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -139,6 +147,174 @@ pub struct BlobFeatures {
     pub adjacent_edge_m: f64,
     pub internal_edge_m: f64,
     pub is_landmark: bool,
+    /// The first rule the blob fails, `None` for a landmark.
+    pub rejected_by: Option<Rule>,
+}
+
+/// A landmark rule of the pipe-navigation paper (sections 3.2, 5.2), named
+/// in [`Candidate::rejected_by`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Rule {
+    /// 3D area not above `landmarks.min_area_m2`.
+    Area,
+    /// Largest adjacent edge not above `landmarks.min_adjacent_edge_m`.
+    AdjacentEdge,
+    /// Largest internal edge above `landmarks.max_internal_edge_m`.
+    InternalEdge,
+    /// Adjacent edge below `landmarks.min_edge_ratio` times the internal.
+    EdgeRatio,
+}
+
+/// A blob kept by the size threshold, landmark or not, as written to
+/// `detections.json`: what the classification saw, and which rule
+/// rejected it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Candidate {
+    pub pixels: usize,
+    pub area_m2: f64,
+    pub adjacent_edge_m: f64,
+    pub internal_edge_m: f64,
+    /// Distance and theta as a landmark would have them.
+    pub distance_m: f64,
+    pub theta_rad: f64,
+    pub rejected_by: Option<Rule>,
+}
+
+/// Where a blob lies: its lowest-h pixel, and the landmark distance and
+/// theta read off it.
+#[derive(Debug, Clone, Copy)]
+struct BlobPosition {
+    pixel: usize,
+    distance: f64,
+    theta: f64,
+}
+
+/// The wall trend and noise per bin from the bins' own `(median, sigma)`
+/// (`None`: too few wall pixels): a quadratic in h through the bins'
+/// medians, each bin weighing alike, refitted without the bins that lie
+/// off it by more than `max(5 mm, 3 x 1.4826 MAD)` of the residuals. Bins
+/// across an opening are such outliers: where a T's two openings take the
+/// whole circumference, the pixels within the outlier threshold of the
+/// model are the branches' near walls, not the pipe's. Every bin takes the
+/// fit's trend (constant beyond the bins on it) and the noise law fitted
+/// below. `None` when no bin has wall pixels.
+fn smooth_trend(stats: &[Option<(f32, f32)>], bin: f64) -> Option<Vec<(f32, f32)>> {
+    let pts: Vec<(f64, f64)> = stats.iter().enumerate().filter_map(|(b, s)| s.map(|(m, _)| ((b as f64 + 0.5) * bin, m as f64))).collect();
+    if pts.is_empty() {
+        return None;
+    }
+    // Start from the bins' median (robust to the outlying bins), then fit
+    // the quadratic to the bins near the current curve.
+    let mut keep = vec![true; pts.len()];
+    let mut m: Vec<f32> = pts.iter().map(|p| p.1 as f32).collect();
+    let mut coef = [median_in_place(&mut m) as f64, 0.0, 0.0];
+    for round in 0..5 {
+        let used: Vec<(f64, f64)> = pts.iter().zip(&keep).filter(|(_, k)| **k).map(|(p, _)| *p).collect();
+        // Fewer than 4 bins: the constant, no curvature to fit.
+        if round > 0 && used.len() >= 4 {
+            coef = polyfit2(&used).unwrap_or(coef);
+        }
+        let eval = |h: f64| coef[0] + h * (coef[1] + h * coef[2]);
+        let mut res: Vec<f32> = pts.iter().map(|p| (p.1 - eval(p.0)).abs() as f32).collect();
+        let tol = (3.0 * 1.4826 * median_in_place(&mut res.clone()) as f64).max(TREND_TOLERANCE_M);
+        let next: Vec<bool> = pts.iter().map(|p| (p.1 - eval(p.0)).abs() <= tol).collect();
+        res.clear();
+        if (round > 0 && next == keep) || next.iter().filter(|k| **k).count() < 2 {
+            break;
+        }
+        keep = next;
+    }
+    // Held constant beyond the first and last bins on the fit: no
+    // extrapolation of the quadratic.
+    let (lo, hi) =
+        pts.iter().zip(&keep).filter(|(_, k)| **k).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (p, _)| (lo.min(p.0), hi.max(p.0)));
+    let eval = |h: f64| {
+        let h = if lo <= hi { h.clamp(lo, hi) } else { h };
+        coef[0] + h * (coef[1] + h * coef[2])
+    };
+    // Noise: sigma = a h^2 with a the median of sigma / h^2 over the bins
+    // (a range noise growing as 1/amplitude^p, the wall's amplitude as
+    // 1/h^3 for a camera near the axis; p = 1/2 for shot noise, 1 for read
+    // noise: h^1.5 to h^3, taken as h^2). The median keeps the bins across
+    // an opening, where the "wall" pixels are the branch's and spread
+    // widely, from setting it.
+    let mut ratios: Vec<f32> =
+        stats.iter().enumerate().filter_map(|(b, s)| s.map(|(_, sigma)| sigma / (((b as f64 + 0.5) * bin).powi(2) as f32))).collect();
+    let a = median_in_place(&mut ratios) as f64;
+    Some(
+        (0..stats.len())
+            .map(|b| {
+                let h = (b as f64 + 0.5) * bin;
+                (eval(h) as f32, (a * h * h) as f32)
+            })
+            .collect(),
+    )
+}
+
+/// Least-squares quadratic `c0 + c1 h + c2 h^2` through `pts`; `None` when
+/// singular.
+fn polyfit2(pts: &[(f64, f64)]) -> Option<[f64; 3]> {
+    // Centre h for conditioning, then shift the polynomial back.
+    let hm = pts.iter().map(|p| p.0).sum::<f64>() / pts.len() as f64;
+    let mut a = [[0.0f64; 3]; 3];
+    let mut r = [0.0f64; 3];
+    for &(h, y) in pts {
+        let x = h - hm;
+        let v = [1.0, x, x * x];
+        for i in 0..3 {
+            for j in 0..3 {
+                a[i][j] += v[i] * v[j];
+            }
+            r[i] += v[i] * y;
+        }
+    }
+    let det3 = |m: &[[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let d = det3(&a);
+    if d.abs() < 1e-18 {
+        return None;
+    }
+    let mut c = [0.0f64; 3];
+    for (k, ck) in c.iter_mut().enumerate() {
+        let mut m = a;
+        for i in 0..3 {
+            m[i][k] = r[i];
+        }
+        *ck = det3(&m) / d;
+    }
+    // c0 + c1 (h - hm) + c2 (h - hm)^2 in powers of h.
+    Some([c[0] - c[1] * hm + c[2] * hm * hm, c[1] - 2.0 * c[2] * hm, c[2]])
+}
+
+/// Smallest tolerance of a bin's median about the trend (m): on ideal
+/// frames the medians are 0 to 1e-7 m and the opening's bins 8 mm to 4 cm
+/// off.
+const TREND_TOLERANCE_M: f64 = 0.005;
+
+/// Fewest wall pixels in an h bin for its own trend and noise figures.
+pub const MIN_TREND_PIXELS: usize = 20;
+/// Most h bins of the trend (1000 bins of 10 cm: 100 m).
+const MAX_TREND_BINS: usize = 1000;
+
+/// The median of `v` (upper median for an even count), reordering it; 0
+/// for an empty slice.
+fn median_in_place(v: &mut [f32]) -> f32 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let mid = v.len() / 2;
+    let (_, m, _) = v.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+    *m
+}
+
+/// An angle in [0, 2 pi) (`rem_euclid` of a tiny negative angle rounds to
+/// 2 pi, which is mapped to 0).
+fn wrap_angle(a: f64) -> f64 {
+    let t = a.rem_euclid(std::f64::consts::TAU);
+    if t >= std::f64::consts::TAU { 0.0 } else { t }
 }
 
 /// One frame's results as written to `detections.json`.
@@ -157,6 +333,10 @@ pub struct FrameDetections {
     /// Blobs that passed the size threshold, landmarks or not.
     pub blobs: usize,
     pub landmarks: Vec<Landmark>,
+    /// Those blobs, with their features and the rule that rejected each
+    /// one that is not a landmark.
+    #[serde(default)]
+    pub candidates: Vec<Candidate>,
 }
 
 /// A navigation run over a dataset.
@@ -166,8 +346,20 @@ pub struct NavRun {
     pub detections: Vec<FrameDetections>,
     /// Contents of `tracks.json`.
     pub tracks: Vec<Track>,
+    /// Contents of `localisation.json`, one estimate per frame, where the
+    /// run had a map ([`navigate_with_map`]).
+    pub localisation: Option<Vec<crate::localise::LocalisationFrame>>,
     /// Per-frame deviation images `(index, frame)` when asked for.
     pub deviation_images: Vec<(usize, Frame)>,
+    /// Contents of `obstacles.json` ([`crate::path`]).
+    pub obstacles: Vec<crate::path::FrameObstacles>,
+    /// Contents of `obstacle_tracks.json`.
+    pub obstacle_tracks: Vec<Track>,
+    /// Contents of `paths.json`.
+    pub paths: Vec<crate::path::FramePath>,
+    /// Per-frame along-axis views with their paths, with the deviation
+    /// images.
+    pub axis_views: Vec<crate::path::AxisViewImage>,
 }
 
 /// Channels of a deviation image.
@@ -211,9 +403,16 @@ pub struct Navigator {
     radial: Vec<f32>,
     dev: Vec<f32>,
     h_model: Vec<f32>,
+    /// Per-pixel candidate threshold on the deviation.
+    cand_thr: Vec<f32>,
+
+    /// Internal edges of the blob being classified.
+    internal_edges: std::cell::RefCell<Vec<f64>>,
     labels: Vec<u32>,
     stack: Vec<usize>,
     blob_pixels: Vec<usize>,
+    /// Along-axis view, obstacles, occupancy grid and path ([`crate::path`]).
+    obstacle_nav: crate::path::ObstacleNavigator,
 }
 
 impl Navigator {
@@ -236,6 +435,7 @@ impl Navigator {
         }
         let jump = cfg.filters.jump_edges.then(|| JumpEdgeFilter::new(&rays, width, height, cfg.filters.jump_edge_angle_deg.to_radians()));
         let n = width * height;
+        let obstacle_nav = crate::path::ObstacleNavigator::new(&rays, width, height, &cfg);
         Ok(Navigator {
             settings: FitSettings::from_config(&cfg.fit),
             tracker: Tracker::new(cfg.tracking.clone()),
@@ -258,9 +458,13 @@ impl Navigator {
             radial: Vec::with_capacity(n),
             dev: vec![f32::NAN; n],
             h_model: vec![f32::NAN; n],
+            cand_thr: vec![0.0; n],
+
+            internal_edges: std::cell::RefCell::new(Vec::new()),
             labels: vec![0; n],
             stack: Vec::with_capacity(n),
             blob_pixels: Vec::with_capacity(n),
+            obstacle_nav,
         })
     }
 
@@ -282,6 +486,11 @@ impl Navigator {
     /// The tracks so far.
     pub fn tracks(&self) -> Vec<Track> {
         self.tracker.tracks()
+    }
+
+    /// Whether landmark track `track_id` is confirmed as of the last frame.
+    pub fn track_confirmed(&self, track_id: usize) -> bool {
+        self.tracker.is_confirmed(track_id)
     }
 
     /// Runs the pipeline on one frame. Errors only for a frame that does
@@ -380,6 +589,7 @@ impl Navigator {
             cone_failure: cone.as_ref().and_then(|c| c.as_ref().err()).map(|e| e.to_string()),
             blobs: 0,
             landmarks: Vec::new(),
+            candidates: Vec::new(),
         };
 
         // 4-6. Deviation, blobs, landmarks.
@@ -389,9 +599,10 @@ impl Navigator {
             Ok(f) => {
                 let model = f.model;
                 self.deviation(&model);
-                let (blobs, lms, lm_blobs) = self.landmarks(&model);
+                let (blobs, lms, lm_blobs, candidates) = self.landmarks(&model);
                 out.blobs = blobs;
                 out.landmarks = lms;
+                out.candidates = candidates;
                 landmark_blobs = lm_blobs;
             }
             Err(_) => {
@@ -399,6 +610,10 @@ impl Navigator {
                 self.h_model.iter_mut().for_each(|d| *d = f32::NAN);
             }
         }
+
+        // Along-axis view, obstacles, occupancy grid and path (crate::path).
+        let model = chosen.as_ref().ok().map(|f| f.model);
+        let obstacles = self.obstacle_nav.process(&self.rays, &self.range, &self.valid, model, index, time_s, self.keep_debug);
 
         // 7. Tracking.
         let dets: Vec<(f64, f64)> = out.landmarks.iter().map(|l| (l.distance_m, l.theta_rad)).collect();
@@ -408,7 +623,7 @@ impl Navigator {
         }
 
         let debug = self.keep_debug.then(|| self.debug_frame(&landmark_blobs));
-        Ok(FrameOutput { detections: out, debug })
+        Ok(FrameOutput { detections: out, debug, obstacles })
     }
 
     /// Fits one model kind, warm then (on failure) cold, and updates the
@@ -499,9 +714,67 @@ impl Navigator {
             let Some(t) = model.ray_intersection(d) else { continue };
             let du = d.dot(u);
             self.h_model[i] = (h0 + t * du) as f32;
+
             if self.valid[i] {
                 self.dev[i] = ((self.range[i] as f64 - t) * du) as f32;
             }
+        }
+        self.wall_trend();
+    }
+
+    /// Detrending and the noise-scaled threshold (see
+    /// [`crate::config::LandmarkConfig::detrend`] and `noise_k`): per bin of
+    /// `trend_bin_m` along the model h, the median and the robust spread of
+    /// the deviation of wall pixels (valid, unflagged, within
+    /// `fit.outlier_threshold_m` of the model); the median is subtracted
+    /// from the bin's deviations and `self.cand_thr` gets each pixel's
+    /// candidate threshold. A bin with fewer than [`MIN_TREND_PIXELS`]
+    /// wall pixels takes the nearest bin's figures.
+    fn wall_trend(&mut self) {
+        let lc = &self.cfg.landmarks;
+        let base = lc.deviation_threshold_m as f32;
+        let n = self.width * self.height;
+        self.cand_thr.clear();
+        self.cand_thr.resize(n, base);
+        if !lc.detrend && lc.noise_k <= 0.0 {
+            return;
+        }
+        let bin = lc.trend_bin_m;
+        let t = self.cfg.fit.outlier_threshold_m as f32;
+        let max_h = self.h_model.iter().copied().filter(|h| h.is_finite()).fold(0.0f32, f32::max) as f64;
+        let nb = ((max_h / bin).ceil() as usize).clamp(1, MAX_TREND_BINS);
+        let bin_of = |h: f32| ((h.max(0.0) as f64 / bin) as usize).min(nb - 1);
+        let mut samples: Vec<Vec<f32>> = vec![Vec::new(); nb];
+        for i in 0..n {
+            let d = self.dev[i];
+            if self.valid[i] && !self.flags[i] && d.is_finite() && d.abs() < t {
+                samples[bin_of(self.h_model[i])].push(d);
+            }
+        }
+        // (median, sigma) per populated bin.
+        let stats: Vec<Option<(f32, f32)>> = samples
+            .iter_mut()
+            .map(|v| {
+                if v.len() < MIN_TREND_PIXELS {
+                    return None;
+                }
+                let m = median_in_place(v);
+                v.iter_mut().for_each(|d| *d = (*d - m).abs());
+                Some((m, 1.4826 * median_in_place(v)))
+            })
+            .collect();
+        let Some(filled) = smooth_trend(&stats, bin) else { return };
+        let k = lc.noise_k as f32;
+        for i in 0..n {
+            let h = self.h_model[i];
+            if !h.is_finite() {
+                continue;
+            }
+            let (m, sigma) = filled[bin_of(h)];
+            if lc.detrend && self.dev[i].is_finite() {
+                self.dev[i] -= m;
+            }
+            self.cand_thr[i] = base.max(k * sigma);
         }
     }
 
@@ -510,15 +783,17 @@ impl Navigator {
     }
 
     /// Labels blobs into `self.labels` and classifies them. Returns the
-    /// number of blobs kept, the landmarks and their blob labels.
-    fn landmarks(&mut self, model: &PipeModel) -> (usize, Vec<Landmark>, Vec<u32>) {
+    /// number of blobs kept, the landmarks, their blob labels and every kept
+    /// blob as a candidate.
+    fn landmarks(&mut self, model: &PipeModel) -> (usize, Vec<Landmark>, Vec<u32>, Vec<Candidate>) {
         let (w, h) = (self.width, self.height);
-        let thr = self.cfg.landmarks.deviation_threshold_m as f32;
-        let cand = |dev: &[f32], i: usize| dev[i] > thr;
+        let thr = std::mem::take(&mut self.cand_thr);
+        let cand = |dev: &[f32], i: usize| dev[i] > thr[i];
         let mut next = 0u32;
         let mut kept = 0usize;
         let mut out = Vec::new();
         let mut lm_labels = Vec::new();
+        let mut candidates = Vec::new();
         for start in 0..w * h {
             if self.labels[start] != 0 || !cand(&self.dev, start) {
                 continue;
@@ -556,67 +831,24 @@ impl Navigator {
             }
             kept += 1;
             let feats = self.blob_features(label);
+            let Some(pos) = self.blob_position(model, label) else { continue };
+            candidates.push(Candidate {
+                pixels: feats.pixels,
+                area_m2: feats.area_m2,
+                adjacent_edge_m: feats.adjacent_edge_m,
+                internal_edge_m: feats.internal_edge_m,
+                distance_m: pos.distance,
+                theta_rad: pos.theta,
+                rejected_by: feats.rejected_by,
+            });
             if !feats.is_landmark {
                 continue;
             }
-            // Nearest point: the blob pixel with the lowest model h.
-            let Some(&best) = self
-                .blob_pixels
-                .iter()
-                .filter(|&&i| self.h_model[i].is_finite())
-                .min_by(|&&a, &&b| self.h_model[a].total_cmp(&self.h_model[b]))
-            else {
-                continue;
-            };
-            let Some(t) = model.ray_intersection(self.rays[best]) else { continue };
-            let a = model.axis.coords(self.rays[best] * t);
-            // The edge lies between that pixel's centre and its 4-neighbour
-            // outside the blob that is lowest in h: take the midpoint,
-            // which halves the error of sampling the edge by pixels.
-            let hb = self.h_model[best];
-            let (row, col) = ((best / w) as isize, (best % w) as isize);
-            let h_out = [(-1isize, 0isize), (1, 0), (0, -1), (0, 1)]
-                .iter()
-                .filter_map(|&(dr, dc)| {
-                    let (r, c) = (row + dr, col + dc);
-                    (r >= 0 && c >= 0 && r < h as isize && c < w as isize).then(|| r as usize * w + c as usize)
-                })
-                .filter(|&j| self.labels[j] != label && self.h_model[j] < hb)
-                .map(|j| self.h_model[j])
-                .fold(f32::NAN, f32::min);
-            let distance = if h_out.is_finite() { 0.5 * (a.h + h_out as f64) } else { a.h };
-            // Theta: circular mean over the blob's near band (see
-            // `LandmarkConfig::theta_band_m`), the single lowest pixel's
-            // theta being dominated by where along the flat near edge the
-            // pixel grid happens to fall.
-            let band = self.cfg.landmarks.theta_band_m;
-            let theta = if band > 0.0 {
-                let top = hb + band as f32;
-                let (mut s, mut c) = (0.0f64, 0.0f64);
-                for &i in &self.blob_pixels {
-                    // (NaN: no model height, skipped too)
-                    if self.h_model[i].is_nan() || self.h_model[i] > top {
-                        continue;
-                    }
-                    let Some(t) = model.ray_intersection(self.rays[i]) else { continue };
-                    let th = model.axis.coords(self.rays[i] * t).theta;
-                    s += th.sin();
-                    c += th.cos();
-                }
-                if s == 0.0 && c == 0.0 {
-                    a.theta
-                } else {
-                    // rem_euclid of a tiny negative angle rounds to TAU.
-                    let th = s.atan2(c).rem_euclid(std::f64::consts::TAU);
-                    if th >= std::f64::consts::TAU { 0.0 } else { th }
-                }
-            } else {
-                a.theta
-            };
+            let best = pos.pixel;
             let c = model.axis.coords(self.point(best));
             out.push(Landmark {
-                distance_m: distance,
-                theta_rad: theta,
+                distance_m: pos.distance,
+                theta_rad: pos.theta,
                 r_m: c.r,
                 area_m2: feats.area_m2,
                 pixels: feats.pixels,
@@ -628,7 +860,112 @@ impl Navigator {
             });
             lm_labels.push(label);
         }
-        (kept, out, lm_labels)
+        self.cand_thr = thr;
+        (kept, out, lm_labels, candidates)
+    }
+
+    /// The position of the blob in `self.blob_pixels` (label `label`):
+    /// its lowest-h pixel (the pipe-navigation paper, section 3.3), its
+    /// theta (circular mean over the near band, `theta_band_m`) and its
+    /// distance by `landmarks.edge_estimate`. `None` when no blob pixel's
+    /// ray meets the model.
+    fn blob_position(&self, model: &PipeModel, label: u32) -> Option<BlobPosition> {
+        let (w, h) = (self.width, self.height);
+        let lc = &self.cfg.landmarks;
+        let &best = self
+            .blob_pixels
+            .iter()
+            .filter(|&&i| self.h_model[i].is_finite())
+            .min_by(|&&a, &&b| self.h_model[a].total_cmp(&self.h_model[b]))?;
+        let theta_at = |i: usize| model.ray_intersection(self.rays[i]).map(|t| model.axis.coords(self.rays[i] * t).theta);
+        let lowest_theta = theta_at(best)?;
+        let hb = self.h_model[best];
+        // Theta: circular mean over the blob's near band (see
+        // `LandmarkConfig::theta_band_m`), the single lowest pixel's theta
+        // being dominated by where along the flat near edge the pixel grid
+        // happens to fall.
+        let theta = if lc.theta_band_m > 0.0 {
+            let top = hb + lc.theta_band_m as f32;
+            let (mut s, mut c) = (0.0f64, 0.0f64);
+            for &i in &self.blob_pixels {
+                // (NaN: no model height, skipped too)
+                if self.h_model[i].is_nan() || self.h_model[i] > top {
+                    continue;
+                }
+                let Some(th) = theta_at(i) else { continue };
+                s += th.sin();
+                c += th.cos();
+            }
+            if s == 0.0 && c == 0.0 { lowest_theta } else { wrap_angle(s.atan2(c)) }
+        } else {
+            lowest_theta
+        };
+        let four = |i: usize| {
+            let (row, col) = ((i / w) as isize, (i % w) as isize);
+            [(-1isize, 0isize), (1, 0), (0, -1), (0, 1)].into_iter().filter_map(move |(dr, dc)| {
+                let (r, c) = (row + dr, col + dc);
+                (r >= 0 && c >= 0 && r < h as isize && c < w as isize).then(|| r as usize * w + c as usize)
+            })
+        };
+        let outside_lower = |i: usize, j: usize| self.labels[j] != label && self.h_model[j] < self.h_model[i];
+        let distance = match lc.edge_estimate {
+            EdgeEstimate::LowestPixel => hb as f64,
+            EdgeEstimate::LowestPairMidpoint => {
+                // The edge lies between that pixel's centre and its
+                // 4-neighbour outside the blob that is lowest in h.
+                let h_out = four(best).filter(|&j| outside_lower(best, j)).map(|j| self.h_model[j]).fold(f32::NAN, f32::min);
+                if h_out.is_finite() { 0.5 * (hb as f64 + h_out as f64) } else { hb as f64 }
+            }
+            EdgeEstimate::RimFit => {
+                // Every edge pair: a blob pixel and a valid 4-neighbour
+                // outside the blob, lower in h; its offset from the
+                // landmark's theta is that of the mean of the two pixels'
+                // thetas, its h their midpoint. Least squares of
+                // h = a + c dtheta^2 over the pairs within the window.
+                let window = lc.edge_window_deg.to_radians();
+                let nominal = 0.5 * self.cfg.pipe.nominal_diameter_m;
+                // Sums for the normal equations in x = dtheta^2.
+                let (mut n, mut sx, mut sxx, mut sy, mut sxy) = (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
+                for &i in &self.blob_pixels {
+                    if !self.h_model[i].is_finite() {
+                        continue;
+                    }
+                    let Some(ti) = theta_at(i) else { continue };
+                    for j in four(i).filter(|&j| self.valid[j] && outside_lower(i, j)) {
+                        let Some(tj) = theta_at(j) else { continue };
+                        let off = angle_diff(ti + 0.5 * angle_diff(tj, ti), theta);
+                        if off.abs() > window {
+                            continue;
+                        }
+                        // The wall pixel's measured point, scaled to the
+                        // nominal radius (see `PipeConfig`), plus half the
+                        // step to the blob pixel along the model.
+                        let c = model.axis.coords(self.point(j));
+                        let k = if nominal > 0.0 && c.r > 0.0 { nominal / c.r } else { 1.0 };
+                        let y = k * (c.h + 0.5 * (self.h_model[i] - self.h_model[j]) as f64);
+                        let x = off * off;
+                        n += 1.0;
+                        sx += x;
+                        sxx += x * x;
+                        sy += y;
+                        sxy += x * y;
+                    }
+                }
+                let det = n * sxx - sx * sx;
+                if n == 0.0 {
+                    hb as f64
+                } else if n >= 3.0 && det > 1e-12 * n * n && (n * sxy - sx * sy) > 0.0 {
+                    (sxx * sy - sx * sxy) / det
+                } else {
+                    // Too few pairs, all at one offset, or the rim not
+                    // rising away from the centre: their mean.
+                    sy / n
+                }
+            }
+        };
+        // (The rim fit scales each pair itself.)
+        let distance = if lc.edge_estimate == EdgeEstimate::RimFit { distance } else { distance * self.cfg.pipe.scale_at(model, distance) };
+        Some(BlobPosition { pixel: best, distance, theta })
     }
 
     /// Area and edges of the blob in `self.blob_pixels` (label `label`).
@@ -641,14 +978,16 @@ impl Navigator {
             let (r, c) = ((i / w) as isize + dr, (i % w) as isize + dc);
             (r >= 0 && c >= 0 && r < h as isize && c < w as isize).then(|| r as usize * w + c as usize)
         };
-        let (mut area, mut adjacent, mut internal) = (0.0f64, 0.0f64, 0.0f64);
+        let (mut area, mut adjacent) = (0.0f64, 0.0f64);
+        let mut internals = self.internal_edges.borrow_mut();
+        internals.clear();
         for &i in &self.blob_pixels {
             let p = self.point(i);
             for (dr, dc) in NEIGHBOURS {
                 let Some(j) = neighbour(i, dr, dc) else { continue };
                 if in_blob(j) {
                     if reliable(i) && reliable(j) {
-                        internal = internal.max(p.distance(self.point(j)));
+                        internals.push(p.distance(self.point(j)));
                     }
                 } else if self.valid[j] {
                     adjacent = adjacent.max(p.distance(self.point(j)));
@@ -683,11 +1022,34 @@ impl Navigator {
                 (None, None) => ray_step(cr, cl) * ray_step(rd, ru),
             };
         }
-        let is_landmark = area > lc.min_area_m2
-            && adjacent > lc.min_adjacent_edge_m
-            && internal <= lc.max_internal_edge_m
-            && adjacent >= lc.min_edge_ratio * internal;
-        BlobFeatures { pixels: self.blob_pixels.len(), area_m2: area, adjacent_edge_m: adjacent, internal_edge_m: internal, is_landmark }
+        // Each internal edge was seen from both of its pixels.
+        let internal = if internals.is_empty() {
+            0.0
+        } else {
+            let last = internals.len() - 1;
+            let q = ((last as f64 * lc.internal_edge_quantile).round() as usize).min(last);
+            let (_, v, _) = internals.select_nth_unstable_by(q, |a, b| a.total_cmp(b));
+            *v
+        };
+        let rejected_by = if area <= lc.min_area_m2 {
+            Some(Rule::Area)
+        } else if adjacent <= lc.min_adjacent_edge_m {
+            Some(Rule::AdjacentEdge)
+        } else if internal > lc.max_internal_edge_m {
+            Some(Rule::InternalEdge)
+        } else if adjacent < lc.min_edge_ratio * internal {
+            Some(Rule::EdgeRatio)
+        } else {
+            None
+        };
+        BlobFeatures {
+            pixels: self.blob_pixels.len(),
+            area_m2: area,
+            adjacent_edge_m: adjacent,
+            internal_edge_m: internal,
+            is_landmark: rejected_by.is_none(),
+            rejected_by,
+        }
     }
 
     fn debug_frame(&self, landmark_blobs: &[u32]) -> Frame {
@@ -714,6 +1076,9 @@ pub struct FrameOutput {
     pub detections: FrameDetections,
     /// The deviation image, if asked for ([`Navigator::keep_debug_images`]).
     pub debug: Option<Frame>,
+    /// Obstacles and path ([`crate::path::ObstacleNavigator`]); the
+    /// along-axis view image with the debug images.
+    pub obstacles: crate::path::ObstacleFrame,
 }
 
 /// Runs the navigator over every frame of a dataset, in order.
@@ -733,6 +1098,22 @@ pub fn navigate_dataset_with(ds: &Dataset, cfg: &NavConfig, keep_deviation: bool
 /// [`crate::recording::NAV_CHANNELS`]; an error reading or using a frame
 /// names its file.
 pub fn navigate(source: &dyn FrameSource, cfg: &NavConfig, keep_deviation: bool) -> Result<NavRun> {
+    navigate_with_map(source, cfg, keep_deviation, None)
+}
+
+/// As [`navigate`]; with a map, also localises the robot along its route
+/// ([`crate::localise`], settings `cfg.localisation`): after each frame the
+/// frame's landmark detections, with whether their tracks are confirmed
+/// (only those weigh), and the frame's time go to the particle filter, and
+/// [`NavRun::localisation`] holds its estimate per frame.
+pub fn navigate_with_map(
+    source: &dyn FrameSource,
+    cfg: &NavConfig,
+    keep_deviation: bool,
+    map: Option<&crate::map::LandmarkMap>,
+) -> Result<NavRun> {
+    let mut localiser = map.map(|m| crate::localise::Localiser::new(m, cfg.localisation.clone())).transpose()?;
+    let mut localisation = Vec::new();
     let mut nav = source.navigator(cfg.clone())?;
     nav.keep_debug_images(keep_deviation);
     let mut run = NavRun::default();
@@ -741,16 +1122,32 @@ pub fn navigate(source: &dyn FrameSource, cfg: &NavConfig, keep_deviation: bool)
         let frame = source.read_frame(i)?;
         require_channels(&frame, &info.path, &NAV_CHANNELS)?;
         let out = nav.process(&frame, info.index, info.time_s).map_err(|e| e.in_file(&info.path))?;
+        if let Some(f) = localiser.as_mut() {
+            let seen: Vec<crate::localise::Measurement> = (out.detections.landmarks.iter())
+                .map(|l| crate::localise::Measurement {
+                    distance_m: l.distance_m,
+                    side: crate::track::Side::of_theta(l.theta_rad),
+                    confirmed: nav.track_confirmed(l.track_id),
+                })
+                .collect();
+            localisation.push(f.step(info.index, info.time_s, &seen));
+        }
         if let Some(d) = out.debug {
             run.deviation_images.push((info.index, d));
         }
         run.detections.push(out.detections);
+        run.obstacles.push(out.obstacles.obstacles);
+        run.paths.push(out.obstacles.path);
+        run.axis_views.extend(out.obstacles.image);
     }
     run.tracks = nav.tracks();
+    run.localisation = localiser.map(|_| localisation);
+    run.obstacle_tracks = nav.obstacle_nav.tracks();
     Ok(run)
 }
 
-/// Writes `dir/detections.json` and `dir/tracks.json` (atomically), and
+/// Writes `dir/detections.json`, `dir/tracks.json` and, where the run had a
+/// map, `dir/localisation.json` (atomically), and
 /// with `debug` each kept deviation image as `dir/deviation/NNNNNN.exr`.
 pub fn write_run(dir: &Path, run: &NavRun, debug: bool) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| CoreError::io(dir, e))?;
@@ -771,5 +1168,81 @@ pub fn write_run(dir: &Path, run: &NavRun, debug: bool) -> Result<()> {
     }
     write_json_atomic(&dir.join("detections.json"), &run.detections)?;
     write_json_atomic(&dir.join("tracks.json"), &run.tracks)?;
+    if let Some(l) = &run.localisation {
+        write_json_atomic(&dir.join("localisation.json"), l)?;
+    }
+    // Obstacles and paths (crate::path); with `debug` the along-axis views
+    // as `dir/axis_view/NNNNNN.png`.
+    write_json_atomic(&dir.join("obstacles.json"), &run.obstacles)?;
+    write_json_atomic(&dir.join("obstacle_tracks.json"), &run.obstacle_tracks)?;
+    write_json_atomic(&dir.join("paths.json"), &run.paths)?;
+    if debug {
+        let view_dir = dir.join("axis_view");
+        std::fs::create_dir_all(&view_dir).map_err(|e| CoreError::io(&view_dir, e))?;
+        for v in &run.axis_views {
+            v.write_png(&view_dir.join(format!("{:06}.png", v.index)))?;
+        }
+    }
     Ok(())
+}
+
+#[cfg(test)]
+mod trend_tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn polyfit2_recovers_a_quadratic() {
+        // Exact data: the fit is exact up to rounding (1e-9 on values of
+        // order 0.1, far above f64's 1e-16 after the centring).
+        let pts: Vec<(f64, f64)> = (0..12)
+            .map(|i| (0.35 + 0.1 * i as f64, 0.02 - 0.03 * (0.35 + 0.1 * i as f64) + 0.011 * (0.35 + 0.1 * i as f64).powi(2)))
+            .collect();
+        let c = polyfit2(&pts).expect("not singular");
+        for (got, want) in c.iter().zip([0.02, -0.03, 0.011]) {
+            assert!((got - want).abs() < 1e-9, "{c:?}");
+        }
+        // Two points cannot fix three coefficients.
+        assert!(polyfit2(&pts[..2]).is_none());
+    }
+
+    #[test]
+    fn smooth_trend_ignores_the_bins_across_an_opening() {
+        // Wall bins on a quadratic with 1 mm scatter (seeded), three bins of
+        // an opening 2-4 cm off it: the trend must follow the wall within
+        // 2 mm (twice the scatter) at every bin, the opening's included, and
+        // hold its last value beyond the data.
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
+        let bin = 0.1;
+        let wall = |h: f64| 0.01 + 0.02 * h - 0.015 * h * h;
+        let mut stats: Vec<Option<(f32, f32)>> = (0..25)
+            .map(|b| {
+                let h = (b as f64 + 0.5) * bin;
+                (3..=18).contains(&b).then(|| ((wall(h) + rng.random_range(-0.001..0.001)) as f32, (0.002 * h * h) as f32))
+            })
+            .collect();
+        for (b, off) in [(12, 0.04), (13, 0.02), (14, -0.03)] {
+            let h = (b as f64 + 0.5) * bin;
+            stats[b] = Some(((wall(h) + off) as f32, 0.05));
+        }
+        let t = smooth_trend(&stats, bin).expect("a trend");
+        for (b, &(m, _)) in t.iter().enumerate().take(19).skip(3) {
+            let h = (b as f64 + 0.5) * bin;
+            assert!((m as f64 - wall(h)).abs() < 0.002, "bin {b}: {m} vs {}", wall(h));
+        }
+        assert_eq!(t[24].0, t[18].0, "held beyond the last bin");
+        // Noise: sigma = a h^2 with a the median ratio (0.002), the opening's
+        // 5 cm spreads notwithstanding.
+        let h = 2.45;
+        assert!((t[24].1 as f64 - 0.002 * h * h).abs() < 1e-6, "{}", t[24].1);
+        // No bin with wall pixels: no trend.
+        assert!(smooth_trend(&[None, None], bin).is_none());
+    }
+
+    #[test]
+    fn median_in_place_is_the_upper_median() {
+        assert_eq!(median_in_place(&mut [3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median_in_place(&mut [4.0, 1.0, 3.0, 2.0]), 3.0);
+        assert_eq!(median_in_place(&mut []), 0.0);
+    }
 }

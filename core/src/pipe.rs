@@ -71,7 +71,8 @@ impl PipeAxis {
 /// The side angle of a radial vector `radial` around axis `u`: the camera's
 /// left (-x) and up (-y), made perpendicular to `u`, span the cross-section.
 pub fn theta_of(radial: DVec3, u: DVec3) -> f64 {
-    let left = (DVec3::NEG_X - u * u.x).normalize_or_zero();
+    // -x minus its component along u: -x - u (u . -x) = -x + u u.x.
+    let left = (DVec3::NEG_X + u * u.x).normalize_or_zero();
     let up = u.cross(left).normalize_or_zero();
     // For u = +z: left = -x, up = z x (-x) = -y: "up" is -y as it must be.
     let t = radial.dot(up).atan2(radial.dot(left));
@@ -92,6 +93,19 @@ mod tests {
         assert!((c(0.2, 0.0).theta - PI).abs() < 1e-12);
         assert!((c(0.0, 0.2).theta - 1.5 * PI).abs() < 1e-12);
         assert!((c(0.2, 0.0).h - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn theta_on_a_tilted_axis_is_measured_in_the_cross_section() {
+        // An axis leaning 20 degrees to the right: a radial vector that is
+        // the camera's -x made perpendicular to the axis is theta 0, and
+        // one along u x left is pi/2, exactly (1e-12: rounding).
+        let u = DVec3::new(20f64.to_radians().sin(), 0.0, 20f64.to_radians().cos());
+        let left = DVec3::new(-u.z, 0.0, u.x);
+        assert!(left.dot(u).abs() < 1e-15);
+        assert!(theta_of(left, u).abs() < 1e-12 || (theta_of(left, u) - 2.0 * PI).abs() < 1e-12, "{}", theta_of(left, u));
+        assert!((theta_of(u.cross(left), u) - PI / 2.0).abs() < 1e-12);
+        assert!((theta_of(-left, u) - PI).abs() < 1e-12);
     }
 
     #[test]

@@ -30,18 +30,41 @@ pub struct TrackPoint {
     pub theta_rad: f64,
 }
 
-/// Which side of the pipe a landmark is on (seed 000 section 5.2 split by
-/// theta; here by the sign of cos theta: theta 0 is left, pi right).
+/// Which side of the pipe a landmark is on, by its theta (pipe frame: 0
+/// left, pi/2 up, pi right, 3 pi/2 down): the quadrant of 90 degrees
+/// centred on each direction. The pipe-navigation paper (section 5.2) only
+/// split left from right; an opening straight up is `Top` here, not
+/// `Right`. A theta on a quadrant boundary (45, 135, ... degrees) goes to
+/// the side rounding puts it in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Side {
     Left,
     Right,
+    Top,
+    Bottom,
 }
 
 impl Side {
+    /// The side of theta (radians, any range).
     pub fn of_theta(theta: f64) -> Side {
-        if theta.cos() >= 0.0 { Side::Left } else { Side::Right }
+        // Quadrant index of theta + 45 degrees: 0 left, 1 top, 2 right, 3 bottom.
+        let q = ((theta + std::f64::consts::FRAC_PI_4).rem_euclid(TAU) / std::f64::consts::FRAC_PI_2) as usize;
+        match q {
+            0 => Side::Left,
+            1 => Side::Top,
+            2 => Side::Right,
+            _ => Side::Bottom,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Side::Left => "left",
+            Side::Right => "right",
+            Side::Top => "top",
+            Side::Bottom => "bottom",
+        }
     }
 }
 
@@ -177,6 +200,12 @@ impl Tracker {
         ids
     }
 
+    /// Whether track `track_id` is confirmed as of the last update (holds
+    /// `confirm_frames` detections); false for an unknown id.
+    pub fn is_confirmed(&self, track_id: usize) -> bool {
+        self.tracks.iter().find(|t| t.id == track_id).is_some_and(|t| t.points.len() >= self.cfg.confirm_frames)
+    }
+
     /// All tracks so far, confirmed or not.
     pub fn tracks(&self) -> Vec<Track> {
         self.tracks
@@ -199,6 +228,31 @@ impl Tracker {
 mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn side_is_the_quadrant_of_theta() {
+        // Theta 0 left, pi/2 up, pi right, 3 pi/2 down; quadrants of 90
+        // degrees centred on each (boundaries themselves are left to rounding).
+        let cases = [
+            (0.0, Side::Left),
+            (44.9, Side::Left),
+            (45.1, Side::Top),
+            (90.0, Side::Top),
+            (134.9, Side::Top),
+            (135.1, Side::Right),
+            (180.0, Side::Right),
+            (225.0, Side::Bottom),
+            (270.0, Side::Bottom),
+            (314.9, Side::Bottom),
+            (315.1, Side::Left),
+            (359.9, Side::Left),
+            (-90.0, Side::Bottom),
+            (450.0, Side::Top),
+        ];
+        for (deg, side) in cases {
+            assert_eq!(Side::of_theta(f64::to_radians(deg)), side, "{deg} degrees");
+        }
+    }
 
     #[test]
     fn angle_diff_wraps() {

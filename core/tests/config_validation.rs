@@ -17,8 +17,12 @@ fn numeric_fields() -> Vec<(String, String, bool)> {
         for (key, v) in v.as_table().unwrap() {
             match v {
                 toml::Value::Float(_) => out.push((section.clone(), key.clone(), false)),
+                // Any integer is a valid seed.
+                toml::Value::Integer(_) if key == "seed" => {}
                 toml::Value::Integer(_) => out.push((section.clone(), key.clone(), true)),
-                toml::Value::Boolean(_) => {}
+                // Booleans and names (enums) are checked by serde; see
+                // `a_misspelt_name_is_refused_with_the_valid_ones`.
+                toml::Value::Boolean(_) | toml::Value::String(_) => {}
                 other => panic!("{section}.{key}: unexpected {other:?}"),
             }
         }
@@ -28,6 +32,18 @@ fn numeric_fields() -> Vec<(String, String, bool)> {
 
 fn parse(text: &str) -> Result<NavConfig, String> {
     NavConfig::from_toml_str(text, Path::new("cfg.toml")).map_err(|e| e.to_string())
+}
+
+#[test]
+fn a_misspelt_name_is_refused_with_the_valid_ones() {
+    let e = parse("# edge\n[landmarks]\nedge_estimate = \"lowest\"\n").unwrap_err();
+    for want in ["cfg.toml", "3", "edge_estimate", "lowest_pixel", "lowest_pair_midpoint", "rim_fit"] {
+        assert!(e.contains(want), "{want} missing from: {e}");
+    }
+    // And each valid name loads.
+    for name in ["lowest_pixel", "lowest_pair_midpoint", "rim_fit"] {
+        parse(&format!("[landmarks]\nedge_estimate = \"{name}\"\n")).unwrap();
+    }
 }
 
 #[test]
@@ -125,7 +141,7 @@ fn dataset_text() -> String {
             time_s: 0.0,
             file: "frames/000000.exr".into(),
             pose: Pose { position: [0.0; 3], rotation_xyzw: [0.0, 0.0, 0.0, 1.0] },
-            truth: FrameTruth { run: "a".into(), landmarks: vec![], obstacles: vec![], pipe_axis: None },
+            truth: FrameTruth { run: "a".into(), landmarks: vec![], obstacles: vec![], pipe_axis: None, route_arc_m: None },
         }],
     };
     serde_json::to_string_pretty(&meta).unwrap()

@@ -15,6 +15,7 @@ mod bench;
 mod crosscheck;
 mod error;
 mod limits;
+mod map_cmd;
 
 /// mimalloc keeps the pages of freed frame buffers for the next frame;
 /// glibc's malloc hands them back to the kernel (frames are a few 100 kB
@@ -88,6 +89,18 @@ enum Command {
         /// Also write each frame's deviation image (EXR).
         #[arg(long)]
         debug: bool,
+        /// Landmark map of the route (from `tofpipe map`): also localise the robot along it (writes localisation.json).
+        #[arg(long)]
+        map: Option<PathBuf>,
+    },
+    /// Derive the landmark map of a scene's route (runs and landmarks by arc length) for `navigate --map`.
+    Map {
+        /// Scene file (TOML) whose trajectory.route the map describes.
+        #[arg(long)]
+        scene: PathBuf,
+        /// Map file to write (TOML); an existing file is replaced only if it is a tofpipe map.
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Render one frame with tofpipe and with Mitsuba 3 (mitransient) and
     /// compare depth, direct amplitude and multipath (writes DIR/report.json
@@ -271,7 +284,8 @@ fn run(cli: Cli) -> Result<String, EvalError> {
                 out.display()
             ))
         }
-        Command::Navigate { data, out, config, debug } => navigate::run(&data, &out, config.as_deref(), debug),
+        Command::Navigate { data, out, config, debug, map } => navigate::run(&data, &out, config.as_deref(), debug, map.as_deref()),
+        Command::Map { scene, out } => map_cmd::run(&scene, &out),
         Command::Crosscheck {
             scene,
             frame,

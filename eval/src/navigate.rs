@@ -1,6 +1,8 @@
-//! `tofpipe navigate --data DIR --out RUN [--config FILE] [--debug]`:
-//! runs the navigation library (`tofpipe_core::nav`) over a recording and
-//! writes `RUN/detections.json`, `RUN/tracks.json` and, with `--debug`,
+//! `tofpipe navigate --data DIR --out RUN [--config FILE] [--map MAP.toml]
+//! [--debug]`: runs the navigation library (`tofpipe_core::nav`) over a
+//! recording and writes `RUN/detections.json`, `RUN/tracks.json`, with
+//! `--map` `RUN/localisation.json` (the robot's position along the map's
+//! route, `tofpipe_core::localise`) and, with `--debug`,
 //! `RUN/deviation/NNNNNN.exr`.
 //!
 //! `DIR` is a tofpipe dataset (a folder with `dataset.json`) or a folder of
@@ -14,12 +16,14 @@
 
 use std::path::Path;
 use tofpipe_core::config::NavConfig;
-use tofpipe_core::nav::{navigate, write_run};
+use tofpipe_core::map::LandmarkMap;
+use tofpipe_core::nav::{navigate_with_map, write_run};
 use tofpipe_core::recording::{FrameSource, Recording, RecordingKind};
 
 /// Runs the navigator; returns a one-line summary or an error message.
-pub fn run(data: &Path, out: &Path, config: Option<&Path>, debug: bool) -> crate::error::Result<String> {
+pub fn run(data: &Path, out: &Path, config: Option<&Path>, debug: bool, map: Option<&Path>) -> crate::error::Result<String> {
     let rec = Recording::open(data)?;
+    let map = map.map(LandmarkMap::load).transpose()?;
     let base = rec.default_config();
     let (cfg, cfg_name) = match config {
         Some(p) => {
@@ -35,13 +39,23 @@ pub fn run(data: &Path, out: &Path, config: Option<&Path>, debug: bool) -> crate
             (base, name.to_string())
         }
     };
-    let run = navigate(&rec, &cfg, debug)?;
+    let run = navigate_with_map(&rec, &cfg, debug, map.as_ref())?;
     write_run(out, &run, debug)?;
     let failures = run.detections.iter().filter(|d| d.model.is_none()).count();
     let landmarks: usize = run.detections.iter().map(|d| d.landmarks.len()).sum();
     let confirmed = run.tracks.iter().filter(|t| t.confirmed).count();
+    let localised = match run.localisation.as_ref().and_then(|l| l.last()) {
+        Some(l) => format!(
+            "\nlocalisation: last frame at {:.3} m +- {:.3} m ({}), {} hypotheses -> localisation.json",
+            l.arc_m,
+            l.std_m,
+            l.run.as_deref().unwrap_or("no run"),
+            l.hypotheses.len()
+        ),
+        None => String::new(),
+    };
     Ok(format!(
-        "{}; configuration: {cfg_name}\n{} frames ({} fit failures), {} landmark detections, {} tracks ({} confirmed) -> {}",
+        "{}; configuration: {cfg_name}\n{} frames ({} fit failures), {} landmark detections, {} tracks ({} confirmed) -> {}{localised}",
         rec.describe(),
         run.detections.len(),
         failures,

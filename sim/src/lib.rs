@@ -19,6 +19,7 @@
 pub mod error;
 pub mod geometry;
 pub mod lanes;
+pub mod map;
 pub mod mesh;
 pub mod multipath;
 pub mod network;

@@ -858,7 +858,8 @@ impl Renderer {
         frame.insert(channels::GT_NORMAL_X, x)?;
         frame.insert(channels::GT_NORMAL_Y, y)?;
         frame.insert(channels::GT_NORMAL_Z, z)?;
-        let truth = frame_truth(&self.net, &pose);
+        let mut truth = frame_truth(&self.net, &pose);
+        truth.route_arc_m = self.trajectory.route_arc_m(index);
         Ok(Rendered { frame, truth, pose })
     }
 }

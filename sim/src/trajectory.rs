@@ -218,6 +218,19 @@ impl Trajectory {
         }
     }
 
+    /// The arc length along the route, in metres from its first node, of
+    /// frame `i`'s pose (where the camera rides the route's axis); `None`
+    /// for explicit poses, a route of a single pose, or beyond the last
+    /// frame.
+    pub fn route_arc_m(&self, i: usize) -> Option<f64> {
+        match &self.frames {
+            Frames::Route { motion, count } if i < *count => {
+                Some((motion.start + motion.speed * (i as f64 / self.fps)).clamp(0.0, motion.path.total))
+            }
+            _ => None,
+        }
+    }
+
     /// Every frame's pose, computed as it is asked for.
     pub fn poses(&self) -> impl Iterator<Item = CameraPose> + '_ {
         (0..self.len()).filter_map(|i| self.pose(i))

@@ -51,7 +51,7 @@ impl AxisFrame {
 /// curve where the wall of pipe `k` (axis along unit `dk`, radius `rk`,
 /// `s >= 0` side only) meets the wall of the current pipe (axis along `u`,
 /// radius `rc`).
-fn opening_near_h(u: DVec3, rc: f64, dk: DVec3, rk: f64) -> Option<f64> {
+pub fn opening_near_h(u: DVec3, rc: f64, dk: DVec3, rk: f64) -> Option<f64> {
     let a = u.any_orthonormal_vector();
     let b = u.cross(a);
     // On the current wall at angle psi and axial offset x from q, solve
@@ -152,7 +152,8 @@ pub fn frame_truth(net: &Network, pose: &CameraPose) -> FrameTruth {
     }
     let p_cam = to_cam * (axis.origin - pose.position);
     let pipe_axis = PipeAxis::from_line(p_cam, cam_dir(axis.u), run.radius);
-    FrameTruth { run: run.id.clone(), landmarks, obstacles, pipe_axis }
+    // The route position is the trajectory's to give (`Trajectory::route_arc_m`).
+    FrameTruth { run: run.id.clone(), landmarks, obstacles, pipe_axis, route_arc_m: None }
 }
 
 #[cfg(test)]

@@ -18,11 +18,26 @@ fn render(scene: &str, dir: &std::path::Path, frames: Option<usize>, seed: Optio
 }
 
 fn render_path(scene: &std::path::Path, dir: &std::path::Path, frames: Option<usize>, seed: Option<u64>) -> Dataset {
+    render_camera(scene, dir, frames, seed, "ideal")
+}
+
+fn render_camera(scene: &std::path::Path, dir: &std::path::Path, frames: Option<usize>, seed: Option<u64>, camera: &str) -> Dataset {
+    render_with(scene, dir, frames, seed, camera, &[])
+}
+
+fn render_with(
+    scene: &std::path::Path,
+    dir: &std::path::Path,
+    frames: Option<usize>,
+    seed: Option<u64>,
+    camera: &str,
+    sets: &[&str],
+) -> Dataset {
     let opts = tofpipe_sim::output::RenderOptions {
         scene: scene.to_path_buf(),
         out: dir.to_path_buf(),
-        camera: "ideal".into(),
-        sets: Vec::new(),
+        camera: camera.into(),
+        sets: sets.iter().map(|s| s.to_string()).collect(),
         frames,
         seed,
         previews: false,
@@ -129,10 +144,47 @@ fn openings(ds: &Dataset) -> Vec<Opening> {
     out
 }
 
-fn check_junction(scene: &str, expected_openings: usize) {
+/// What a junction run must reach on one camera.
+struct Bounds {
+    camera: &'static str,
+    /// `--set` overrides of the camera profile.
+    sets: &'static [&'static str],
+    /// Smallest share of the 0.7-1.5 m frames with a detection.
+    detection: f64,
+    /// Largest range error of any detection, and of the median (m).
+    max_error_m: f64,
+    median_error_m: f64,
+    /// Largest relative speed error.
+    speed: f64,
+}
+
+/// Ideal frames: detection in every frame but rounding (95 %), 3 cm range
+/// error (the issue's), speed within 1 % (the issue's, after the edge
+/// estimate stopped biasing the distance short by half a pixel
+/// footprint).
+const IDEAL: Bounds = Bounds { camera: "ideal", sets: &[], detection: 0.95, max_error_m: 0.03, median_error_m: 0.01, speed: 0.01 };
+
+/// SR3000 frames (multipath, PSF, noise, fixed pattern, wiggling): the
+/// figures this library reaches (README, "Landmarks through the SR3000
+/// model" in core/NAV.md), each bound a margin of about a third above what it measured
+/// (y / t left / t right: detection 93 / 100 / 63 %, median error 4.5 /
+/// 4.1 / 3.1 cm, speed +7.9 / -12.0 / -5.9 %), so that a change that loses
+/// ground fails. The issue's targets (90 %, 3 cm, 10 %) are not all met.
+const SR3000: Bounds = Bounds { camera: "sr3000", sets: &[], detection: 0.55, max_error_m: 0.15, median_error_m: 0.06, speed: 0.16 };
+
+/// SR3000 frames from a unit whose fixed pattern has been calibrated out
+/// (`sensor.fpn.enabled=false`): the fixed pattern is what keeps the
+/// uncalibrated figures from the issue's targets (core/NAV.md). Measured on
+/// the T junction: detection 24/27 on each opening, median error 9.5 mm,
+/// speed -5.8 / -6.3 %; bounds: the issue's 3 cm and 10 %, detection 85 %.
+const SR3000_CALIBRATED: Bounds =
+    Bounds { camera: "sr3000", sets: &["sensor.fpn.enabled=false"], detection: 0.85, max_error_m: 0.05, median_error_m: 0.03, speed: 0.10 };
+
+fn check_junction(scene: &str, expected_openings: usize, b: &Bounds) {
     let tmp = tempfile::tempdir().unwrap();
-    let ds = render(scene, tmp.path(), None, None);
-    let run: NavRun = navigate_dataset(&ds, &NavConfig::default()).unwrap();
+    let ds = render_with(&scene_path(scene), tmp.path(), None, None, b.camera, b.sets);
+    let cfg = if b.camera == "ideal" { NavConfig::default() } else { NavConfig::counts() };
+    let run: NavRun = navigate_dataset(&ds, &cfg).unwrap();
     let ops = openings(&ds);
     assert_eq!(ops.len(), expected_openings, "{scene}: truth openings");
     // Detections are matched to openings by side, so the test needs the
@@ -147,6 +199,7 @@ fn check_junction(scene: &str, expected_openings: usize) {
         let mut window = 0usize;
         let mut found = 0usize;
         let mut worst = 0.0f64;
+        let mut errors = Vec::new();
         for (i, det) in run.detections.iter().enumerate() {
             let Some(d) = o.distance[i] else { continue };
             if !(0.7..=1.5).contains(&d) {
@@ -160,14 +213,16 @@ fn check_junction(scene: &str, expected_openings: usize) {
                 found += 1;
                 let e = l.distance_m - d;
                 worst = worst.max(e.abs());
-                // 3 cm: the issue's range tolerance.
-                assert!(e.abs() <= 0.03, "{scene} frame {i} {}: distance {} vs truth {d}", o.id, l.distance_m);
+                errors.push(e.abs());
+                assert!(e.abs() <= b.max_error_m, "{scene} {} frame {i} {}: distance {} vs truth {d}", b.camera, o.id, l.distance_m);
             }
         }
+        errors.sort_by(f64::total_cmp);
+        let median = errors.get(errors.len() / 2).copied().unwrap_or(f64::NAN);
         assert!(window >= 10, "{scene} {}: only {window} frames in 0.7-1.5 m", o.id);
         let rate = found as f64 / window as f64;
-        // At least 95 %: the issue's detection rate.
-        assert!(rate >= 0.95, "{scene} {}: detected in {found} of {window} frames", o.id);
+        assert!(rate >= b.detection, "{scene} {} {}: detected in {found} of {window} frames", b.camera, o.id);
+        assert!(median <= b.median_error_m, "{scene} {} {}: median range error {median}", b.camera, o.id);
 
         // Exactly one confirmed track on the opening's side.
         let tracks: Vec<_> = confirmed.iter().filter(|t| t.side == side).collect();
@@ -196,11 +251,14 @@ fn check_junction(scene: &str, expected_openings: usize) {
         let v = t.speed_mps.expect("track speed");
         let rel = (v - v_truth) / v_truth;
         eprintln!(
-            "{scene} {} ({side:?}): detected in {found}/{window} frames at 0.7-1.5 m ({:.1} %), \
-             worst range error {:.1} mm; track {} over {} frames ({}..{}); speed {v:.4} m/s vs truth \
+            "{scene} {} {:?} {} ({side:?}): detected in {found}/{window} frames at 0.7-1.5 m ({:.1} %), \
+             range error median {:.1} mm, worst {:.1} mm; track {} over {} frames ({}..{}); speed {v:.4} m/s vs truth \
              {v_truth:.4} m/s ({:+.2} %)",
+            b.camera,
+            b.sets,
             o.id,
             100.0 * rate,
+            1000.0 * median,
             1000.0 * worst,
             t.track_id,
             t.frames.len(),
@@ -208,7 +266,7 @@ fn check_junction(scene: &str, expected_openings: usize) {
             t.frames.last().unwrap().index,
             100.0 * rel
         );
-        assert!(rel.abs() <= 0.05, "{scene} {}: speed {v} vs truth {v_truth}", o.id);
+        assert!(rel.abs() <= b.speed, "{scene} {} {}: speed {v} vs truth {v_truth}", b.camera, o.id);
     }
     // And no confirmed track that is not one of the openings.
     assert_eq!(confirmed.len(), ops.len(), "{scene}: confirmed tracks {:#?}", confirmed);
@@ -216,12 +274,27 @@ fn check_junction(scene: &str, expected_openings: usize) {
 
 #[test]
 fn y_junction_one_track_detection_rate_range_and_speed() {
-    check_junction("y_junction", 1);
+    check_junction("y_junction", 1, &IDEAL);
 }
 
 #[test]
 fn t_junction_one_track_per_opening_detection_rate_range_and_speed() {
-    check_junction("t_junction", 2);
+    check_junction("t_junction", 2, &IDEAL);
+}
+
+#[test]
+fn y_junction_landmarks_through_the_sr3000_model() {
+    check_junction("y_junction", 1, &SR3000);
+}
+
+#[test]
+fn t_junction_landmarks_through_the_sr3000_model() {
+    check_junction("t_junction", 2, &SR3000);
+}
+
+#[test]
+fn t_junction_landmarks_through_a_calibrated_sr3000() {
+    check_junction("t_junction", 2, &SR3000_CALIBRATED);
 }
 
 fn number(v: &Value, key: &str, ctx: &str) -> f64 {
