@@ -11,6 +11,8 @@
 //! reports this thread's CPU time per frame over N frames, for a loaded
 //! machine).
 
+mod common;
+
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::DVec3;
 use std::hint::black_box;
@@ -86,22 +88,9 @@ fn bench(c: &mut Criterion) {
         first.wall_coverage
     );
     assert!(!first.obstacles.obstacles.is_empty() && first.path.status == PathStatus::Ok);
-    if let Some(n) = std::env::var("NAV_BENCH_CPU").ok().and_then(|v| v.parse::<usize>().ok()) {
-        let ticks = || -> Option<f64> {
-            let s = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
-            let rest = &s[s.rfind(')')? + 2..];
-            let f: Vec<&str> = rest.split_whitespace().collect();
-            Some(f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?)
-        };
-        let (t0, w0) = (ticks(), std::time::Instant::now());
-        for _ in 0..n {
-            black_box(step(&mut nav));
-        }
-        let wall = w0.elapsed().as_secs_f64() / n as f64;
-        if let (Some(a), Some(b)) = (t0, ticks()) {
-            eprintln!("{n} frames: CPU {:.2} ms/frame, wall {:.2} ms/frame", (b - a) * 10.0 / n as f64, wall * 1e3);
-        }
-    }
+    common::report_cpu_time(|| {
+        black_box(step(&mut nav));
+    });
     c.bench_function("axis_view_grid_path_176x144", |b| b.iter(|| black_box(step(&mut nav).path.status)));
 }
 

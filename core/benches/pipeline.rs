@@ -6,6 +6,8 @@
 //! for another configuration, `NAV_BENCH_VERBOSE=1` for the fits' cost
 //! evaluations, `NAV_BENCH_CPU=N` for CPU time per frame over N frames)
 
+mod common;
+
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::DVec3;
 use std::hint::black_box;
@@ -56,26 +58,10 @@ fn bench(c: &mut Criterion) {
             out.cone.as_ref().map(|m| m.points)
         );
     }
-    // On a loaded machine wall time overstates the work: NAV_BENCH_CPU=N
-    // also runs N frames and reports this thread's CPU time per frame
-    // (Linux: utime + stime of /proc/thread-self/stat, 10 ms ticks).
-    if let Some(n) = std::env::var("NAV_BENCH_CPU").ok().and_then(|v| v.parse::<usize>().ok()) {
-        let ticks = || -> Option<f64> {
-            let s = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
-            let rest = &s[s.rfind(')')? + 2..];
-            let f: Vec<&str> = rest.split_whitespace().collect();
-            Some(f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?)
-        };
-        let (t0, w0) = (ticks(), std::time::Instant::now());
-        for _ in 0..n {
-            black_box(nav.process(&frames[k % 2], k, k as f64 * 0.04).expect("frame"));
-            k += 1;
-        }
-        let wall = w0.elapsed().as_secs_f64() / n as f64;
-        if let (Some(a), Some(b)) = (t0, ticks()) {
-            eprintln!("{n} frames: CPU {:.2} ms/frame, wall {:.2} ms/frame", (b - a) * 10.0 / n as f64, wall * 1e3);
-        }
-    }
+    common::report_cpu_time(|| {
+        black_box(nav.process(&frames[k % 2], k, k as f64 * 0.04).expect("frame"));
+        k += 1;
+    });
     c.bench_function("nav_frame_176x144_warm", |b| {
         b.iter(|| {
             let out = nav.process(black_box(&frames[k % 2]), k, k as f64 * 0.04).expect("frame");

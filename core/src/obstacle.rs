@@ -204,8 +204,8 @@ impl LostObstacles {
         self.frame += 1;
         let frame = self.frame;
         for (o, &th) in detections.iter().zip(thetas) {
-            let f = match self.followed.iter().position(|f| f.track_id == o.track_id) {
-                Some(k) => &mut self.followed[k],
+            let k = match self.followed.iter().position(|f| f.track_id == o.track_id) {
+                Some(k) => k,
                 None => {
                     self.followed.push(Followed {
                         track_id: o.track_id,
@@ -216,9 +216,10 @@ impl LostObstacles {
                         last_theta: th,
                         sums: [0.0; 5],
                     });
-                    self.followed.last_mut().expect("just pushed")
+                    self.followed.len() - 1
                 }
             };
+            let f = &mut self.followed[k];
             f.n += 1;
             f.last_frame = frame;
             f.last_time = time_s;
