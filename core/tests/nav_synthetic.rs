@@ -181,10 +181,16 @@ fn bad_frames_are_fit_failures_without_landmarks() {
         }),
     ];
     for (i, (name, f)) in cases.iter().enumerate() {
-        let out = nav.process(f, i + 1, 0.1 * (i + 1) as f64).unwrap().detections;
+        let all = nav.process(f, i + 1, 0.1 * (i + 1) as f64).unwrap();
+        let out = all.detections;
         assert!(out.model.is_none(), "{name}: {:?}", out.model);
         assert!(out.fit_failure.is_some(), "{name}");
         assert!(out.landmarks.is_empty(), "{name}");
+        // No model, no along-axis view: a per-frame status, no path, no
+        // obstacle.
+        assert_eq!(all.obstacles.path.status, tofpipe_core::path::PathStatus::NoView, "{name}");
+        assert!(all.obstacles.path.path_pipe.is_empty() && all.obstacles.path.path_camera.is_empty(), "{name}");
+        assert!(all.obstacles.obstacles.obstacles.is_empty(), "{name}");
     }
     // And it recovers on the next good frame.
     assert!(nav.process(&good, 9, 1.0).unwrap().detections.model.is_some());
