@@ -75,18 +75,18 @@ enum Command {
         #[arg(long, default_value_t = 256)]
         segments: usize,
     },
-    /// Run the navigation library (pipe fit, landmarks, tracking) over a dataset.
+    /// Run the navigation library (pipe fit, landmarks, tracking, obstacles, paths, localisation) over a dataset.
     Navigate {
         /// A dataset folder (from `tofpipe render`) or a folder of MESA `.dat` exports (a real SR3000/SR4000 recording).
         #[arg(long)]
         data: PathBuf,
-        /// Run folder to write detections.json and tracks.json into.
+        /// Run folder to write detections.json, tracks.json, obstacles.json, obstacle_tracks.json, paths.json (and localisation.json with --map) into.
         #[arg(long)]
         out: PathBuf,
         /// Navigation configuration (TOML); default: the pipe-navigation paper's values (raw counts for a MESA folder).
         #[arg(long)]
         config: Option<PathBuf>,
-        /// Also write each frame's deviation image (EXR).
+        /// Also write each frame's deviation image (EXR) and along-axis view with its path (PNG).
         #[arg(long)]
         debug: bool,
         /// Landmark map of the route (from `tofpipe map`): also localise the robot along it (writes localisation.json).

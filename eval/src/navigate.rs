@@ -1,9 +1,10 @@
 //! `tofpipe navigate --data DIR --out RUN [--config FILE] [--map MAP.toml]
 //! [--debug]`: runs the navigation library (`tofpipe_core::nav`) over a
-//! recording and writes `RUN/detections.json`, `RUN/tracks.json`, with
+//! recording and writes `RUN/detections.json`, `RUN/tracks.json`,
+//! `RUN/obstacles.json`, `RUN/obstacle_tracks.json`, `RUN/paths.json`, with
 //! `--map` `RUN/localisation.json` (the robot's position along the map's
 //! route, `tofpipe_core::localise`) and, with `--debug`,
-//! `RUN/deviation/NNNNNN.exr`.
+//! `RUN/deviation/NNNNNN.exr` and `RUN/axis_view/NNNNNN.png`.
 //!
 //! `DIR` is a tofpipe dataset (a folder with `dataset.json`) or a folder of
 //! MESA `.dat` exports (`tofpipe_core::recording`). The configuration
@@ -18,6 +19,7 @@ use std::path::Path;
 use tofpipe_core::config::NavConfig;
 use tofpipe_core::map::LandmarkMap;
 use tofpipe_core::nav::{navigate_with_map, write_run};
+use tofpipe_core::path::PathStatus;
 use tofpipe_core::recording::{FrameSource, Recording, RecordingKind};
 
 /// Runs the navigator; returns a one-line summary or an error message.
@@ -46,22 +48,30 @@ pub fn run(data: &Path, out: &Path, config: Option<&Path>, debug: bool, map: Opt
     let confirmed = run.tracks.iter().filter(|t| t.confirmed).count();
     let localised = match run.localisation.as_ref().and_then(|l| l.last()) {
         Some(l) => format!(
-            "\nlocalisation: last frame at {:.3} m +- {:.3} m ({}), {} hypotheses -> localisation.json",
+            "\nlocalisation: last frame at {:.3} m +- {:.3} m ({}), {} {} -> localisation.json",
             l.arc_m,
             l.std_m,
             l.run.as_deref().unwrap_or("no run"),
-            l.hypotheses.len()
+            l.hypotheses.len(),
+            if l.hypotheses.len() == 1 { "hypothesis" } else { "hypotheses" }
         ),
         None => String::new(),
     };
+    let paths = |s: PathStatus| run.paths.iter().filter(|p| p.status == s).count();
+    let obstacle_tracks = run.obstacle_tracks.iter().filter(|t| t.confirmed).count();
     Ok(format!(
-        "{}; configuration: {cfg_name}\n{} frames ({} fit failures), {} landmark detections, {} tracks ({} confirmed) -> {}{localised}",
+        "{}; configuration: {cfg_name}\n{} frames ({} fit failures), {} landmark detections, {} tracks ({} confirmed); \
+         paths: {} ok, {} blocked, {} no_view; {} confirmed obstacle tracks -> {}{localised}",
         rec.describe(),
         run.detections.len(),
         failures,
         landmarks,
         run.tracks.len(),
         confirmed,
+        paths(PathStatus::Ok),
+        paths(PathStatus::Blocked),
+        paths(PathStatus::NoView),
+        obstacle_tracks,
         out.display()
     ))
 }
