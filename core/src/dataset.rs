@@ -46,6 +46,10 @@ pub const FORMAT: &str = "tofpipe-dataset";
 /// Schema version written by this build; readers accept this and older.
 pub const VERSION: u32 = 1;
 
+/// The scene file a rendered dataset was made from, copied verbatim into
+/// the dataset folder (absent in recordings and older datasets).
+pub const SCENE_FILE: &str = "scene.toml";
+
 /// Camera description stored in a dataset.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CameraInfo {
@@ -218,6 +222,14 @@ impl Dataset {
         let text = std::fs::read_to_string(&path).map_err(|e| CoreError::io(&path, e))?;
         let meta = parse_meta(&text, &path)?;
         Ok(Dataset { dir: dir.to_path_buf(), meta })
+    }
+
+    /// Whether the frames' amplitude is in camera counts: the effective
+    /// profile's `sensor.radiometry.enabled` (false for the ideal profile
+    /// and for datasets that do not record their profile).
+    pub fn reports_counts(&self) -> bool {
+        let p = self.meta.camera.effective_profile.as_ref();
+        p.and_then(|p| p.pointer("/sensor/radiometry/enabled")).and_then(serde_json::Value::as_bool).unwrap_or(false)
     }
 
     pub fn len(&self) -> usize {

@@ -89,8 +89,11 @@ impl FrameSource for Dataset {
         Navigator::new(&self.camera(), cfg).map_err(|e| e.in_file(&self.dir.join("dataset.json")))
     }
 
+    /// The paper's raw-count gates when the dataset's camera profile
+    /// reports counts (its `sensor.radiometry` is enabled, as in the
+    /// `sr3000` and `sr4000` profiles), else the ideal profile's scaling.
     fn default_config(&self) -> NavConfig {
-        NavConfig::default()
+        if self.reports_counts() { NavConfig::counts() } else { NavConfig::default() }
     }
 }
 

@@ -2,7 +2,8 @@
 //! run the demo and the benchmarks.
 
 use clap::{Parser, Subcommand};
-use error::EvalError;
+use tofpipe_eval::error::EvalError;
+use tofpipe_eval::{bench, crosscheck, limits, map_cmd, navigate, regress, report, score, sweep};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -11,11 +12,6 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use tofpipe_sim::SimError;
 use tofpipe_sim::output::{RenderOptions, render_dataset};
 
-mod bench;
-mod crosscheck;
-mod error;
-mod limits;
-mod map_cmd;
 
 /// mimalloc keeps the pages of freed frame buffers for the next frame;
 /// glibc's malloc hands them back to the kernel (frames are a few 100 kB
@@ -23,7 +19,6 @@ mod map_cmd;
 /// rendering an ideal frame.
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
-mod navigate;
 
 #[derive(Parser)]
 #[command(name = "tofpipe", version, about = "Time-of-flight camera simulator and evaluator for pipe-inspecting robots")]
@@ -93,6 +88,24 @@ enum Command {
         #[arg(long)]
         map: Option<PathBuf>,
     },
+    /// Score a navigation run against the truth of its dataset: writes DIR/score.json, DIR/score.md and DIR/plots/*.png.
+    Score {
+        /// The dataset the run was navigated on.
+        #[arg(long)]
+        data: PathBuf,
+        /// The run folder (tofpipe navigate's, or any navigator's in the run format: docs/run-format.md).
+        #[arg(long)]
+        run: PathBuf,
+        /// Folder to write the score into.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Write DIR/report.html: one self-contained page of a score folder (plots, tables, key frames, the scene and profile).
+    Report(report::ReportCli),
+    /// Render, navigate and score the named scenarios of eval/baselines/ and compare each metric with its baseline (exit status 1 naming each metric that got worse).
+    Regress(regress::RegressCli),
+    /// Render, navigate and score every point of a grid of camera-profile and scene parameters (sweep.csv, plots); `sweep merge` joins the shards of a cluster run.
+    Sweep(sweep::SweepCli),
     /// Derive the landmark map of a scene's route (runs and landmarks by arc length) for `navigate --map`.
     Map {
         /// Scene file (TOML) whose trajectory.route the map describes.
@@ -286,6 +299,14 @@ fn run(cli: Cli) -> Result<String, EvalError> {
         }
         Command::Navigate { data, out, config, debug, map } => navigate::run(&data, &out, config.as_deref(), debug, map.as_deref()),
         Command::Map { scene, out } => map_cmd::run(&scene, &out),
+        Command::Report(a) => report::run(&a),
+        Command::Regress(a) => regress::run(&a),
+        Command::Sweep(a) => sweep::run(&a),
+        Command::Score { data, run, out } => {
+            let (s, ds, rd) = score::score_dirs(&data, &run, &score::ScoreSettings::default())?;
+            score::write_score(&out, &s, &ds, &rd)?;
+            Ok(format!("{}\nwrote {}/score.json, score.md, plots/", score::markdown::render(&s).trim_end(), out.display()))
+        }
         Command::Crosscheck {
             scene,
             frame,

@@ -1,6 +1,7 @@
 //! `tofpipe navigate --data DIR --out RUN [--config FILE] [--map MAP.toml]
 //! [--debug]`: runs the navigation library (`tofpipe_core::nav`) over a
 //! recording and writes `RUN/detections.json`, `RUN/tracks.json`,
+//! `RUN/run.json` (the run format's manifest, `crate::runformat`),
 //! `RUN/obstacles.json`, `RUN/obstacle_tracks.json`, `RUN/paths.json`, with
 //! `--map` `RUN/localisation.json` (the robot's position along the map's
 //! route, `tofpipe_core::localise`) and, with `--debug`,
@@ -36,6 +37,7 @@ pub fn run(data: &Path, out: &Path, config: Option<&Path>, debug: bool, map: Opt
         None => {
             let name = match rec.kind() {
                 RecordingKind::Mesa => "built-in raw-count defaults (amplitude_per_count = 1)",
+                RecordingKind::Dataset if base.gating.amplitude_per_count == 1.0 => "built-in defaults, raw-count gates (the camera profile reports counts)",
                 RecordingKind::Dataset => "built-in defaults",
             };
             (base, name.to_string())
@@ -43,6 +45,19 @@ pub fn run(data: &Path, out: &Path, config: Option<&Path>, debug: bool, map: Opt
     };
     let run = navigate_with_map(&rec, &cfg, debug, map.as_ref())?;
     write_run(out, &run, debug)?;
+    // A localisation.json of an earlier run with --map into the same folder
+    // would be scored as this run's.
+    if run.localisation.is_none() {
+        let stale = out.join("localisation.json");
+        if stale.is_file() {
+            std::fs::remove_file(&stale).map_err(|e| crate::error::EvalError::io(&stale, e))?;
+        }
+    }
+    // The manifest of the run format (crate::runformat); a MESA recording
+    // has no dataset to name and cannot be scored, so its run has none.
+    if let Recording::Dataset(ds) = &rec {
+        crate::runformat::write_manifest(out, &crate::runformat::RunManifest::new(format!("tofpipe {}", env!("CARGO_PKG_VERSION")), ds))?;
+    }
     let failures = run.detections.iter().filter(|d| d.model.is_none()).count();
     let landmarks: usize = run.detections.iter().map(|d| d.landmarks.len()).sum();
     let confirmed = run.tracks.iter().filter(|t| t.confirmed).count();

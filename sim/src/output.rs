@@ -185,6 +185,9 @@ fn write_into(
             .collect(),
         frames,
     };
+    // The scene as it was read, so that the dataset carries the geometry
+    // its truth was derived from (the evaluator checks paths against it).
+    tofpipe_core::fsutil::write_atomic(&dir.join(dataset::SCENE_FILE), scene.text.as_bytes())?;
     write_json_atomic(&dir.join("dataset.json"), &meta)?;
     Ok(meta)
 }
