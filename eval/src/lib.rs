@@ -6,6 +6,7 @@
 pub mod bench;
 pub mod crosscheck;
 pub mod error;
+pub mod font;
 pub mod limits;
 pub mod map_cmd;
 pub mod navigate;
