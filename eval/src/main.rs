@@ -362,6 +362,11 @@ fn main() -> ExitCode {
             println!("{msg}");
             ExitCode::SUCCESS
         }
+        // The regression table is the answer, failing or not.
+        Err(EvalError::Regression(table)) => {
+            println!("{table}");
+            ExitCode::FAILURE
+        }
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::FAILURE

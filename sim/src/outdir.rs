@@ -7,7 +7,7 @@
 //! - `DIR` is replaced only if it does not exist, is an empty folder, or is
 //!   a tofpipe dataset (its `dataset.json` reads as format
 //!   `tofpipe-dataset` of a version this build reads) holding nothing but
-//!   the files that dataset lists (`dataset.json`, its frames, their
+//!   the files that dataset lists (`dataset.json`, `scene.toml`, its frames, their
 //!   previews). Anything else is an error that says what is there; nothing
 //!   is deleted.
 //! - While a render runs, `PARENT/.NAME.lock` is held with an exclusive
@@ -227,7 +227,7 @@ fn replaceable(out: &Path) -> Result<Option<Vec<PathBuf>>> {
         Ok(ds) => ds,
         Err(e) => return refuse(format!("holds a dataset.json that tofpipe cannot read as its own ({e}); nothing was replaced")),
     };
-    let mut files: Vec<PathBuf> = vec![PathBuf::from("dataset.json")];
+    let mut files: Vec<PathBuf> = vec![PathBuf::from("dataset.json"), PathBuf::from(tofpipe_core::dataset::SCENE_FILE)];
     for f in &ds.meta.frames {
         files.push(PathBuf::from(&f.file));
         files.push(PathBuf::from(format!("preview/{:06}_range.png", f.index)));

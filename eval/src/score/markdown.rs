@@ -83,6 +83,7 @@ pub fn render(s: &Score) -> String {
         let _ = writeln!(o, "## Obstacles\n\n| figure | value |\n|---|---|");
         let _ = writeln!(o, "| detection rate | {} ({} of {} obstacle-frames) |", pct(ob.detection_rate), ob.detected, ob.window_frames);
         let _ = writeln!(o, "| distance error median / p95 / max (mm) | {m} / {p} / {x} |");
+        let _ = writeln!(o, "| the wall straight ahead (T, bend, closed end) | {} detections |", ob.structure_detections);
         let _ = writeln!(o, "| false detections | {} ({:.3} per frame) |\n", ob.false_detections, ob.false_per_frame);
         let _ = writeln!(o, "### Obstacle tracks (Table 2)\n");
         speed_table(&mut o, &ob.tracks);
@@ -104,7 +105,15 @@ pub fn render(s: &Score) -> String {
     if let Some(l) = &s.localisation {
         let _ = writeln!(o, "## Localisation\n\n| figure | value |\n|---|---|");
         let _ = writeln!(o, "| frames | {} |", l.frames);
-        let _ = writeln!(o, "| RMS / max / final error (mm) | {:.1} / {:.1} / {:.1} |\n", 1e3 * l.rms_m, 1e3 * l.max_m, 1e3 * l.final_m);
+        let _ = writeln!(o, "| RMS / max / final error, all frames (mm) | {:.1} / {:.1} / {:.1} |", 1e3 * l.rms_m, 1e3 * l.max_m, 1e3 * l.final_m);
+        let _ = writeln!(
+            o,
+            "| RMS / max error once settled (spread below {:.0} mm), from frame {} (mm) | {} / {} |\n",
+            1e3 * super::localisation::SETTLED_STD_M,
+            l.settled_from_index.map_or_else(|| "-".into(), |i| i.to_string()),
+            opt(l.settled_rms_m, 1e3, 1),
+            opt(l.settled_max_m, 1e3, 1)
+        );
     }
     o
 }

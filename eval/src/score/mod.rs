@@ -7,6 +7,7 @@
 //! [`localisation`]; [`stats`] the summaries; [`markdown`] and [`plots`]
 //! what `score` writes besides `score.json`.
 
+pub mod geometry;
 pub mod landmarks;
 pub mod localisation;
 pub mod markdown;
@@ -126,7 +127,10 @@ impl Score {
 
 /// Which way the metric `name` (of [`Score::metrics`]) gets better.
 pub fn better(name: &str) -> Better {
-    let higher = ["rate", "side_correct", "matched", "collision_free", "availability", "ok_share"];
+    // Rates and shares (`_rate`, `side_correct`, `availability`) are
+    // better higher; errors, deviations, false counts and the path length
+    // ratio lower.
+    let higher = ["_rate", "side_correct", "availability"];
     let leaf = name.rsplit('.').next().unwrap_or(name);
     if higher.iter().any(|h| leaf.contains(h)) { Better::Higher } else { Better::Lower }
 }
@@ -135,11 +139,10 @@ pub fn better(name: &str) -> Better {
 pub fn score(ds: &Dataset, run: &RunData, settings: &ScoreSettings) -> Result<Score> {
     let landmarks = landmarks::score(ds, run, settings);
     let tracks = tracks::score_landmark_tracks(ds, &run.tracks, settings);
-    let obstacles = run.obstacles.as_ref().map(|o| obstacles::score(ds, o, run.obstacle_tracks.as_deref().unwrap_or(&[]), settings));
-    let paths = match &run.paths {
-        Some(p) => Some(paths::score(ds, p, settings)?),
-        None => None,
-    };
+    let truth = geometry::TrueGeometry::of(ds)?;
+    let obstacles =
+        run.obstacles.as_ref().map(|o| obstacles::score(ds, o, run.obstacle_tracks.as_deref().unwrap_or(&[]), settings, truth.as_ref()));
+    let paths = run.paths.as_ref().map(|p| paths::score(ds, p, settings, truth.as_ref()));
     let localisation = run.localisation.as_ref().and_then(|l| localisation::score(ds, l));
     Ok(Score {
         format: SCORE_FORMAT.into(),

@@ -5,6 +5,7 @@ use super::ScoreSettings;
 use super::landmarks::put_stats;
 use super::matching::{Item, match_items};
 use super::stats::Stats;
+use super::geometry::TrueGeometry;
 use super::tracks::{TrackScore, TruthItem, score_tracks};
 use crate::runformat::{RunObstacleFrame, RunTrack};
 use serde::{Deserialize, Serialize};
@@ -20,12 +21,20 @@ pub struct ObstacleScore {
     pub detection_rate: Option<f64>,
     /// Absolute distance error of the matched detections in the window (m).
     pub distance_error_m: Option<Stats>,
-    /// Detections matching no truth obstacle of their frame.
+    /// Detections matching no truth obstacle but the wall straight ahead
+    /// on the true axis (a T junction's far wall, a bend's outer wall, a
+    /// closed end, [`TrueGeometry::wall_ahead_m`]): real objects in the
+    /// robot's way, not false, counted apart.
+    pub structure_detections: usize,
+    /// Detections matching neither.
     pub false_detections: usize,
     pub false_per_frame: f64,
     /// Confirmed obstacle tracks (`obstacle_tracks.json`): Table 2.
     pub tracks: TrackScore,
 }
+
+/// The truth id of the wall straight ahead in the obstacle track table.
+pub const WALL_AHEAD: &str = "(wall ahead)";
 
 pub fn truth_items(f: &FrameMeta) -> Vec<Item> {
     f.truth.obstacles.iter().map(|o| Item { distance_m: o.distance_m, theta_rad: None }).collect()
@@ -35,12 +44,18 @@ pub fn detection_items(f: &RunObstacleFrame) -> Vec<Item> {
     f.obstacles.iter().map(|o| Item { distance_m: o.distance_m, theta_rad: None }).collect()
 }
 
-pub fn score(ds: &Dataset, frames: &[RunObstacleFrame], tracks: &[RunTrack], s: &ScoreSettings) -> ObstacleScore {
-    let (mut window_frames, mut detected, mut false_detections) = (0, 0, 0);
+pub fn score(ds: &Dataset, frames: &[RunObstacleFrame], tracks: &[RunTrack], s: &ScoreSettings, geom: Option<&TrueGeometry>) -> ObstacleScore {
+    let (mut window_frames, mut detected, mut false_detections, mut structure_detections) = (0, 0, 0, 0);
     let mut errors = Vec::new();
     for (f, d) in ds.meta.frames.iter().zip(frames) {
         let m = match_items(&detection_items(d), &truth_items(f), s.obstacle_gate_m, 0.0);
-        false_detections += m.iter().filter(|x| x.is_none()).count();
+        let wall = geom.and_then(|g| g.wall_ahead_m(f));
+        for (o, _) in d.obstacles.iter().zip(&m).filter(|(_, x)| x.is_none()) {
+            match wall {
+                Some(w) if (o.distance_m - w).abs() <= s.obstacle_gate_m => structure_detections += 1,
+                _ => false_detections += 1,
+            }
+        }
         for (j, t) in f.truth.obstacles.iter().enumerate() {
             if !(s.window_m[0]..=s.window_m[1]).contains(&t.distance_m) {
                 continue;
@@ -52,18 +67,25 @@ pub fn score(ds: &Dataset, frames: &[RunObstacleFrame], tracks: &[RunTrack], s: 
             }
         }
     }
+    // Tracks may follow a truth obstacle or the wall straight ahead.
     let truth = |f: &FrameMeta| -> Vec<TruthItem> {
-        f.truth
+        let mut v: Vec<TruthItem> = f
+            .truth
             .obstacles
             .iter()
             .map(|o| TruthItem { id: o.id.clone(), side: None, item: Item { distance_m: o.distance_m, theta_rad: None } })
-            .collect()
+            .collect();
+        if let Some(w) = geom.and_then(|g| g.wall_ahead_m(f)) {
+            v.push(TruthItem { id: WALL_AHEAD.into(), side: None, item: Item { distance_m: w, theta_rad: None } });
+        }
+        v
     };
     ObstacleScore {
         window_frames,
         detected,
         detection_rate: (window_frames > 0).then(|| detected as f64 / window_frames as f64),
         distance_error_m: Stats::of(&errors),
+        structure_detections,
         false_detections,
         false_per_frame: if ds.is_empty() { 0.0 } else { false_detections as f64 / ds.len() as f64 },
         tracks: score_tracks(ds, tracks, &truth, s.obstacle_gate_m, 0.0, s.window_m, false),
