@@ -224,12 +224,21 @@ impl Dataset {
         Ok(Dataset { dir: dir.to_path_buf(), meta })
     }
 
-    /// Whether the frames' amplitude is in camera counts: the effective
-    /// profile's `sensor.radiometry.enabled` (false for the ideal profile
-    /// and for datasets that do not record their profile).
+    /// Whether the frames' amplitude is in camera counts rather than the
+    /// renderer's amplitude units: the effective profile's read-out gain,
+    /// `electrons_per_unit_s * integration_time_s * demodulation_contrast /
+    /// electrons_per_count` counts per amplitude unit, is not 1 (the ideal
+    /// profile's is 1; sr3000's 16 667). False for datasets that do not
+    /// record their profile.
     pub fn reports_counts(&self) -> bool {
-        let p = self.meta.camera.effective_profile.as_ref();
-        p.and_then(|p| p.pointer("/sensor/radiometry/enabled")).and_then(serde_json::Value::as_bool).unwrap_or(false)
+        let Some(r) = self.meta.camera.effective_profile.as_ref().and_then(|p| p.pointer("/sensor/radiometry")) else {
+            return false;
+        };
+        let f = |k: &str| r.get(k).and_then(serde_json::Value::as_f64);
+        match (f("electrons_per_unit_s"), f("integration_time_s"), f("demodulation_contrast"), f("electrons_per_count")) {
+            (Some(rr), Some(t), Some(m), Some(e)) if e > 0.0 => ((rr * t * m / e) - 1.0).abs() > 1e-9,
+            _ => false,
+        }
     }
 
     pub fn len(&self) -> usize {

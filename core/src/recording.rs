@@ -18,9 +18,9 @@
 //! pinhole of [`crate::mesa::estimate_camera`] is what [`Recording::camera`]
 //! reports. MESA amplitudes are raw counts, so a MESA recording's
 //! [`FrameSource::default_config`] is [`NavConfig::counts`]; a dataset's is
-//! [`NavConfig::default`] (the simulator's ideal amplitude; a dataset of
-//! the `sr3000`/`sr4000` profiles is in counts too, which its
-//! `dataset.json` does not say, so those need `configs/nav_counts.toml`).
+//! [`NavConfig::counts`] too when its camera profile reports counts (the
+//! `sr3000` and `sr4000` profiles, [`Dataset::reports_counts`]), else
+//! [`NavConfig::default`] (the simulator's ideal amplitude).
 //!
 //! Every error from reading a frame names its file.
 

@@ -5,6 +5,7 @@
 
 pub mod bench;
 pub mod crosscheck;
+pub mod demo;
 pub mod error;
 pub mod font;
 pub mod limits;

@@ -3,7 +3,7 @@
 
 use clap::{Parser, Subcommand};
 use tofpipe_eval::error::EvalError;
-use tofpipe_eval::{bench, crosscheck, limits, map_cmd, navigate, regress, report, score, sweep};
+use tofpipe_eval::{bench, crosscheck, demo, limits, map_cmd, navigate, regress, report, score, sweep};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -53,12 +53,17 @@ enum Command {
         #[arg(long)]
         no_preview: bool,
     },
-    /// Render network.toml (the pipe-navigation paper's Figure 6) into out/demo/ and print what was written.
+    /// The whole pipeline on network.toml (the pipe-navigation paper's Figure 6): render its route, navigate with the route's map, score against the truth, write out/demo/report.html.
     Demo {
+        /// The demo's folder (replaced only if it is empty or an earlier demo's).
         #[arg(long, default_value = "out/demo")]
         out: PathBuf,
-        #[arg(long, default_value = "ideal")]
+        /// Camera profile: a built-in name (sr3000, sr4000, ideal) or a .toml file.
+        #[arg(long, default_value = "sr3000")]
         camera: String,
+        /// Render only the first N frames (a quicker look).
+        #[arg(long)]
+        frames: Option<usize>,
     },
     /// Write the scene's geometry as a triangle mesh (binary little-endian PLY).
     Mesh {
@@ -78,7 +83,7 @@ enum Command {
         /// Run folder to write detections.json, tracks.json, obstacles.json, obstacle_tracks.json, paths.json (and localisation.json with --map) into.
         #[arg(long)]
         out: PathBuf,
-        /// Navigation configuration (TOML); default: the pipe-navigation paper's values (raw counts for a MESA folder).
+        /// Navigation configuration (TOML); default: the pipe-navigation paper's values (its raw-count gates for a MESA folder and for datasets of a profile that reports counts, such as sr3000).
         #[arg(long)]
         config: Option<PathBuf>,
         /// Also write each frame's deviation image (EXR) and along-axis view with its path (PNG).
@@ -279,11 +284,13 @@ fn run(cli: Cli) -> Result<String, EvalError> {
         Command::Render { scene, out, camera, frames, seed, sets, no_preview } => {
             render(&RenderOptions { scene, out, camera, sets, frames, seed, previews: !no_preview, cancel: None })
         }
-        Command::Demo { out, camera } => {
-            let scene = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes/network.toml");
-            let scene = if scene.exists() { scene } else { PathBuf::from("scenes/network.toml") };
-            render(&RenderOptions { scene, out, camera, sets: Vec::new(), frames: None, seed: None, previews: true, cancel: None })
-        }
+        Command::Demo { out, camera, frames } => match demo::run(&out, &camera, frames, Some(interrupt_flag())) {
+            Err(e @ EvalError::Sim(SimError::Interrupted { .. })) => {
+                eprintln!("error: {e}");
+                std::process::exit(EXIT_INTERRUPTED.into());
+            }
+            r => r,
+        },
         Command::Mesh { scene, out, segments } => {
             let s = tofpipe_sim::scene::Scene::load(&scene)?;
             let net = tofpipe_sim::network::Network::build(&s)?;

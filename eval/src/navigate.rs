@@ -10,8 +10,9 @@
 //! `DIR` is a tofpipe dataset (a folder with `dataset.json`) or a folder of
 //! MESA `.dat` exports (`tofpipe_core::recording`). The configuration
 //! starts from the recording's default, [`FrameSource::default_config`]:
-//! the seed's values with the simulator's amplitude scaling for a dataset,
-//! the seed's raw-count gates for a MESA folder; `--config FILE` changes
+//! the paper's values with the simulator's amplitude scaling for a dataset
+//! of the ideal profile, its raw-count gates for a dataset whose profile
+//! reports counts (sr3000, sr4000) and for a MESA folder; `--config FILE` changes
 //! what the file sets and keeps the rest. The configuration and the
 //! recording are checked before any frame is read, and nothing is written
 //! unless every frame was navigated.

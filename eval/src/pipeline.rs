@@ -5,6 +5,8 @@
 //! A scenario's folder holds
 //!
 //! ```text
+//! DIR/scenario.json  what was run (written first: it marks the folder as a
+//!                    scenario's, which a later run may replace)
 //! DIR/scene.toml   the scene with the scenario's scene overrides applied
 //! DIR/map.toml     the landmark map of its route (when it has one)
 //! DIR/data/        the dataset (tofpipe render)
@@ -63,6 +65,37 @@ pub fn scene_text(scene: &Path, sets: &[String]) -> Result<String> {
     Ok(out)
 }
 
+/// The marker file of a scenario folder.
+pub const SCENARIO_FILE: &str = "scenario.json";
+/// Its `format`.
+pub const SCENARIO_FORMAT: &str = "tofpipe-scenario";
+
+/// `dir` may take a scenario: it does not exist, is empty, or holds the
+/// marker of an earlier scenario run.
+pub fn check_scenario_dir(dir: &Path) -> Result<()> {
+    let meta = match std::fs::symlink_metadata(dir) {
+        Ok(m) => m,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(EvalError::io(dir, e)),
+    };
+    let refuse = |why: &str| {
+        EvalError::input(dir.display().to_string(), format!("{why}; nothing was written (choose another folder or empty it)"))
+    };
+    if !meta.is_dir() {
+        return Err(refuse("exists and is not a folder"));
+    }
+    let mut entries = std::fs::read_dir(dir).map_err(|e| EvalError::io(dir, e))?;
+    if entries.next().is_none() {
+        return Ok(());
+    }
+    let marker = dir.join(SCENARIO_FILE);
+    let ours = std::fs::read(&marker)
+        .ok()
+        .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+        .is_some_and(|v| v.get("format").and_then(|f| f.as_str()) == Some(SCENARIO_FORMAT));
+    if ours { Ok(()) } else { Err(refuse("is not empty and was not written by a tofpipe scenario run (it has no scenario.json)")) }
+}
+
 impl Scenario {
     /// Checks everything that can be checked without rendering: the scene
     /// with its overrides, the camera profile with its overrides.
@@ -73,10 +106,38 @@ impl Scenario {
     }
 
     /// Renders, navigates and scores into `dir` (layout: module docs),
-    /// replacing what a previous run of it left there. `cancel` stops the
-    /// render between frames.
+    /// replacing what a previous run of a scenario left there; any other
+    /// non-empty folder is refused. `cancel` stops the render between
+    /// frames.
     pub fn run(&self, nav: &Navigator, dir: &Path, settings: &ScoreSettings, cancel: Option<Arc<AtomicBool>>) -> Result<Score> {
+        self.run_with_progress(nav, dir, settings, cancel, &|_, _, _| {})
+    }
+
+    /// [`Scenario::run`], calling `progress(stage, done, total)` as it goes
+    /// (stage `render`, `navigate`, `score`).
+    pub fn run_with_progress(
+        &self,
+        nav: &Navigator,
+        dir: &Path,
+        settings: &ScoreSettings,
+        cancel: Option<Arc<AtomicBool>>,
+        progress: &(dyn Fn(&str, usize, usize) + Sync),
+    ) -> Result<Score> {
+        check_scenario_dir(dir)?;
         std::fs::create_dir_all(dir).map_err(|e| EvalError::io(dir, e))?;
+        let marker = serde_json::json!({
+            "format": SCENARIO_FORMAT,
+            "version": 1,
+            "scene": self.scene,
+            "camera": self.camera,
+            "sets": self.sets,
+            "scene_sets": self.scene_sets,
+            "seed": self.seed,
+            "frames": self.frames,
+            "map": self.map,
+            "navigator": nav.describe(),
+        });
+        tofpipe_core::fsutil::write_json_atomic(&dir.join(SCENARIO_FILE), &marker)?;
         let scene = dir.join("scene.toml");
         tofpipe_core::fsutil::write_atomic(&scene, scene_text(&self.scene, &self.scene_sets)?.as_bytes())?;
         let data = dir.join("data");
@@ -91,7 +152,7 @@ impl Scenario {
                 previews: self.previews,
                 cancel,
             },
-            &|_, _| {},
+            &|done, total| progress("render", done, total),
         )?;
         let map = if self.map {
             let m = tofpipe_sim::map::scene_map(&scene)?;
@@ -105,7 +166,9 @@ impl Scenario {
         if run.exists() {
             std::fs::remove_dir_all(&run).map_err(|e| EvalError::io(&run, e))?;
         }
+        progress("navigate", 0, 1);
         nav.run(&data, &run, map.as_deref())?;
+        progress("score", 0, 1);
         let (score, ds, rd) = crate::score::score_dirs(&data, &run, settings)?;
         crate::score::write_score(dir, &score, &ds, &rd)?;
         Ok(score)

@@ -250,6 +250,7 @@ fn replaceable(out: &Path) -> Result<Option<Vec<PathBuf>>> {
 fn is_render_output(rel: &Path) -> bool {
     let s = rel.to_string_lossy();
     s == "dataset.json"
+        || s == tofpipe_core::dataset::SCENE_FILE
         || s.ends_with(".tmp")
         || (s.starts_with("frames/") && s.ends_with(".exr"))
         || (s.starts_with("preview/") && s.ends_with(".png"))

@@ -183,7 +183,11 @@ const SR3000_CALIBRATED: Bounds =
 fn check_junction(scene: &str, expected_openings: usize, b: &Bounds) {
     let tmp = tempfile::tempdir().unwrap();
     let ds = render_with(&scene_path(scene), tmp.path(), None, None, b.camera, b.sets);
-    let cfg = if b.camera == "ideal" { NavConfig::default() } else { NavConfig::counts() };
+    // A profile that reports counts (sr3000) is navigated with the paper's
+    // raw-count gates by default, the ideal profile with its own scaling.
+    assert_eq!(ds.reports_counts(), b.camera != "ideal", "{}", b.camera);
+    let cfg = tofpipe_core::recording::FrameSource::default_config(&ds);
+    assert_eq!(cfg, if b.camera == "ideal" { NavConfig::default() } else { NavConfig::counts() });
     let run: NavRun = navigate_dataset(&ds, &cfg).unwrap();
     let ops = openings(&ds);
     assert_eq!(ops.len(), expected_openings, "{scene}: truth openings");
