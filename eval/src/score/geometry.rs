@@ -15,7 +15,8 @@
 //! strictly inside its wall) and outside every true obstacle. The robot's
 //! up is the camera's up (its -y) made square to the path; the path's
 //! camera-frame points are taken to the world by the frame's true pose.
-//! A probe outside is a collision of that frame's path.
+//! A probe outside is a collision of that frame's path. The path's first
+//! point, where the robot stands now, is not probed.
 
 use crate::error::Result;
 use glam::DVec3;
@@ -74,7 +75,7 @@ impl TrueGeometry {
         if world.len() == 1 {
             return probe(world[0], forward);
         }
-        for w in world.windows(2) {
+        for (n, w) in world.windows(2).enumerate() {
             let d = w[1] - w[0];
             let len = d.length();
             if len <= 0.0 {
@@ -82,7 +83,10 @@ impl TrueGeometry {
             }
             let f = d / len;
             let steps = (len / PROBE_STEP_M).ceil().max(1.0) as usize;
-            for k in 0..=steps {
+            // The first point is where the robot stands now (at the start
+            // of an open pipe, half of it is outside): the path ahead of it
+            // is what is checked.
+            for k in usize::from(n == 0)..=steps {
                 if probe(w[0] + d * (k as f64 / steps as f64), f) {
                     return true;
                 }
