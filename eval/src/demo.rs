@@ -38,7 +38,10 @@ pub fn summary(s: &Score) -> String {
     let rows: Vec<(&str, String)> = vec![
         ("frames", format!("{} ({} camera)", s.frames, s.camera)),
         ("landmark detection (0.7-1.5 m)", format!("{} of {} landmark-frames", pct(l.detection_rate), l.window_frames)),
-        ("landmark range error, median / p95", format!("{} / {}", mm(l.range_error_m.map(|r| r.median)), mm(l.range_error_m.map(|r| r.p95)))),
+        (
+            "landmark range error, median / p95",
+            format!("{} / {}", mm(l.range_error_m.map(|r| r.median)), mm(l.range_error_m.map(|r| r.p95))),
+        ),
         ("false landmark detections", format!("{} ({:.3} per frame)", l.false_detections, l.false_per_frame)),
         (
             "landmark tracks",
@@ -51,11 +54,17 @@ pub fn summary(s: &Score) -> String {
         ),
         (
             "paths ok / blocked / no_view",
-            s.paths.as_ref().map_or_else(|| "-".into(), |p| format!("{} / {} / {}; collision-free {}", p.ok, p.blocked, p.no_view, pct(p.collision_free_rate))),
+            s.paths.as_ref().map_or_else(
+                || "-".into(),
+                |p| format!("{} / {} / {}; collision-free {}", p.ok, p.blocked, p.no_view, pct(p.collision_free_rate)),
+            ),
         ),
         (
             "localisation error, RMS / max",
-            s.localisation.as_ref().map_or_else(|| "-".into(), |l| format!("{} / {} (settled: {} / {})", mm(Some(l.rms_m)), mm(Some(l.max_m)), mm(l.settled_rms_m), mm(l.settled_max_m))),
+            s.localisation.as_ref().map_or_else(
+                || "-".into(),
+                |l| format!("{} / {} (settled: {} / {})", mm(Some(l.rms_m)), mm(Some(l.max_m)), mm(l.settled_rms_m), mm(l.settled_max_m)),
+            ),
         ),
     ];
     let w = rows.iter().map(|r| r.0.len()).max().unwrap_or(0);
@@ -68,24 +77,21 @@ pub fn summary(s: &Score) -> String {
 /// Runs the demo into `out`.
 pub fn run(out: &Path, camera: &str, frames: Option<usize>, cancel: Option<Arc<AtomicBool>>) -> Result<String> {
     let t0 = std::time::Instant::now();
-    let scenario = Scenario {
-        scene: network_scene(),
-        camera: camera.to_string(),
-        frames,
-        map: true,
-        previews: true,
-        ..Scenario::default()
-    };
+    let scenario =
+        Scenario { scene: network_scene(), camera: camera.to_string(), frames, map: true, previews: true, ..Scenario::default() };
     scenario.validate()?;
     let bar = ProgressBar::new(0);
     bar.set_style(
-        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len}, eta {eta}").unwrap_or_else(|_| ProgressStyle::default_bar()).progress_chars("=> "),
+        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len}, eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
     );
-    let score = scenario.run_with_progress(&Navigator::BuiltIn { config: None }, out, &ScoreSettings::default(), cancel, &|stage, done, total| {
-        bar.set_message(format!("demo: {stage}"));
-        bar.set_length(total as u64);
-        bar.set_position(done as u64);
-    });
+    let score =
+        scenario.run_with_progress(&Navigator::BuiltIn { config: None }, out, &ScoreSettings::default(), cancel, &|stage, done, total| {
+            bar.set_message(format!("demo: {stage}"));
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        });
     bar.finish_and_clear();
     let score = score?;
     let report = crate::report::run(&crate::report::ReportCli { dir: out.to_path_buf() })?;

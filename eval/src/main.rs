@@ -2,16 +2,15 @@
 //! run the demo and the benchmarks.
 
 use clap::{Parser, Subcommand};
-use tofpipe_eval::error::EvalError;
-use tofpipe_eval::{bench, crosscheck, demo, limits, map_cmd, navigate, regress, report, score, sweep};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use tofpipe_eval::error::EvalError;
+use tofpipe_eval::{bench, crosscheck, demo, limits, map_cmd, navigate, regress, report, score, sweep};
 use tofpipe_sim::SimError;
 use tofpipe_sim::output::{RenderOptions, render_dataset};
-
 
 /// mimalloc keeps the pages of freed frame buffers for the next frame;
 /// glibc's malloc hands them back to the kernel (frames are a few 100 kB

@@ -38,7 +38,9 @@ pub fn run(data: &Path, out: &Path, config: Option<&Path>, debug: bool, map: Opt
         None => {
             let name = match rec.kind() {
                 RecordingKind::Mesa => "built-in raw-count defaults (amplitude_per_count = 1)",
-                RecordingKind::Dataset if base.gating.amplitude_per_count == 1.0 => "built-in defaults, raw-count gates (the camera profile reports counts)",
+                RecordingKind::Dataset if base.gating.amplitude_per_count == 1.0 => {
+                    "built-in defaults, raw-count gates (the camera profile reports counts)"
+                }
                 RecordingKind::Dataset => "built-in defaults",
             };
             (base, name.to_string())

@@ -58,9 +58,13 @@ pub fn scene_text(scene: &Path, sets: &[String]) -> Result<String> {
         tofpipe_sim::profile::apply_override(&mut table, s).map_err(|e| EvalError::input(format!("scene.{s}"), e.to_string()))?;
     }
     let out = toml::to_string(&table).map_err(|e| EvalError::input(scene.display().to_string(), format!("{e}")))?;
-    let parsed = tofpipe_sim::scene::Scene::parse(&out, scene)
-        .and_then(|s| tofpipe_sim::network::Network::build(&s).map(|_| ()))
-        .map_err(|e| EvalError::input(format!("scene overrides {}", sets.iter().map(|s| format!("scene.{s}")).collect::<Vec<_>>().join(" ")), e.to_string()));
+    let parsed =
+        tofpipe_sim::scene::Scene::parse(&out, scene).and_then(|s| tofpipe_sim::network::Network::build(&s).map(|_| ())).map_err(|e| {
+            EvalError::input(
+                format!("scene overrides {}", sets.iter().map(|s| format!("scene.{s}")).collect::<Vec<_>>().join(" ")),
+                e.to_string(),
+            )
+        });
     parsed?;
     Ok(out)
 }
@@ -78,9 +82,8 @@ pub fn check_scenario_dir(dir: &Path) -> Result<()> {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
         Err(e) => return Err(EvalError::io(dir, e)),
     };
-    let refuse = |why: &str| {
-        EvalError::input(dir.display().to_string(), format!("{why}; nothing was written (choose another folder or empty it)"))
-    };
+    let refuse =
+        |why: &str| EvalError::input(dir.display().to_string(), format!("{why}; nothing was written (choose another folder or empty it)"));
     if !meta.is_dir() {
         return Err(refuse("exists and is not a folder"));
     }

@@ -112,7 +112,7 @@ impl Baseline {
             ));
         }
         for (name, e) in &b.metrics {
-            if !e.value.is_finite() || !(e.tolerance.is_finite() && e.tolerance >= 0.0) {
+            if !(e.value.is_finite() && e.tolerance.is_finite() && e.tolerance >= 0.0) {
                 return Err(EvalError::input(
                     format!("{}: metrics.\"{name}\"", path.display()),
                     format!("value {} tolerance {}: give a finite value and a finite tolerance >= 0", e.value, e.tolerance),
@@ -246,7 +246,10 @@ pub fn baseline_files(dir: &Path, only: &[String]) -> Result<Vec<(String, PathBu
     for o in only {
         if !files.iter().any(|(n, _)| n == o) {
             let names: Vec<&str> = files.iter().map(|(n, _)| n.as_str()).collect();
-            return Err(EvalError::input(format!("--only {o}"), format!("no {o}.toml in {}; the scenarios are: {}", dir.display(), names.join(", "))));
+            return Err(EvalError::input(
+                format!("--only {o}"),
+                format!("no {o}.toml in {}; the scenarios are: {}", dir.display(), names.join(", ")),
+            ));
         }
     }
     if !only.is_empty() {
@@ -338,7 +341,9 @@ pub fn run(cli: &RegressCli) -> Result<String> {
         if cli.update {
             b.metrics = now
                 .iter()
-                .map(|(k, &v)| (k.clone(), Expected { value: v, tolerance: b.metrics.get(k).map_or_else(|| default_tolerance(k, v), |e| e.tolerance) }))
+                .map(|(k, &v)| {
+                    (k.clone(), Expected { value: v, tolerance: b.metrics.get(k).map_or_else(|| default_tolerance(k, v), |e| e.tolerance) })
+                })
                 .collect();
             save(&path, &b)?;
             // Compared as written (rounded to 6 digits).
@@ -410,11 +415,15 @@ mod tests {
     fn baseline_file_errors_name_the_file_and_key() {
         let tmp = tempfile::tempdir().unwrap();
         let p = tmp.path().join("b.toml");
-        std::fs::write(&p, "format = \"tofpipe-baseline\"\nversion = 1\n[scenario]\nscene = \"x.toml\"\ncamera = \"ideal\"\nseed = 1\nspeed = 3\n")
-            .unwrap();
+        std::fs::write(
+            &p,
+            "format = \"tofpipe-baseline\"\nversion = 1\n[scenario]\nscene = \"x.toml\"\ncamera = \"ideal\"\nseed = 1\nspeed = 3\n",
+        )
+        .unwrap();
         let e = Baseline::load(&p).unwrap_err().to_string();
         assert!(e.contains("b.toml") && e.contains("speed") && e.contains("line 7"), "{e}");
-        std::fs::write(&p, "format = \"tofpipe-baseline\"\nversion = 2\n[scenario]\nscene = \"x.toml\"\ncamera = \"ideal\"\nseed = 1\n").unwrap();
+        std::fs::write(&p, "format = \"tofpipe-baseline\"\nversion = 2\n[scenario]\nscene = \"x.toml\"\ncamera = \"ideal\"\nseed = 1\n")
+            .unwrap();
         assert!(Baseline::load(&p).unwrap_err().to_string().contains("version 2"));
     }
 }

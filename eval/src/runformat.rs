@@ -300,7 +300,10 @@ fn check_track_frames(path: &Path, ds: &Dataset, tracks: &[RunTrack]) -> Result<
     let known: std::collections::BTreeSet<usize> = ds.meta.frames.iter().map(|f| f.index).collect();
     for (k, t) in tracks.iter().enumerate() {
         if let Some(p) = t.frames.iter().find(|p| !known.contains(&p.index)) {
-            return Err(EvalError::run(path, format!("track {k} (id {}) has a point in frame {}, which the dataset does not have", t.track_id, p.index)));
+            return Err(EvalError::run(
+                path,
+                format!("track {k} (id {}) has a point in frame {}, which the dataset does not have", t.track_id, p.index),
+            ));
         }
     }
     Ok(())

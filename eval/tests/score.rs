@@ -146,7 +146,7 @@ fn landmark_and_track_figures_as_computed_by_hand() {
     let row = s2.landmarks.per_landmark.iter().find(|r| &r.id == missed_id).unwrap();
     assert_eq!(row.detected, row.window_frames - 3);
     assert_eq!(s2.tracks.confirmed, 0);
-    assert!(s2.metrics().get("landmarks.detection_rate").is_some());
+    assert_eq!(s2.metrics().get("landmarks.detection_rate"), Some(&((n - 3) as f64 / n as f64)));
 
     // A detection on the other side of the pipe from the truth (46 degrees
     // off, beyond the 45 degree gate) is false, and its opening missed.

@@ -46,7 +46,7 @@ pub fn score(ds: &Dataset, loc: &[RunLocalisation]) -> Option<LocalisationScore>
     // Settled: the last frame whose spread is at or above the threshold
     // (or has none) ends the unsettled part.
     let pairs: Vec<(&tofpipe_core::dataset::FrameMeta, &RunLocalisation)> = ds.meta.frames.iter().zip(loc).collect();
-    let last_unsettled = pairs.iter().rposition(|(_, l)| l.std_m.is_none_or(|s| !(s < SETTLED_STD_M)));
+    let last_unsettled = pairs.iter().rposition(|(_, l)| l.std_m.is_none_or(|s| s.is_nan() || s >= SETTLED_STD_M));
     let settled_start = match last_unsettled {
         Some(k) if k + 1 < pairs.len() => Some(k + 1),
         Some(_) => None,

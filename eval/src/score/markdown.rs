@@ -91,7 +91,13 @@ pub fn render(s: &Score) -> String {
     if let Some(p) = &s.paths {
         let _ = writeln!(o, "## Paths\n\n| figure | value |\n|---|---|");
         let _ = writeln!(o, "| ok / blocked / no_view | {} / {} / {} of {} |", p.ok, p.blocked, p.no_view, p.frames);
-        let _ = writeln!(o, "| collision-free (true geometry) | {} ({} of {} checked) |", pct(p.collision_free_rate), p.collision_free, p.checked);
+        let _ = writeln!(
+            o,
+            "| collision-free (true geometry) | {} ({} of {} checked) |",
+            pct(p.collision_free_rate),
+            p.collision_free,
+            p.checked
+        );
         let lr = p.length_ratio.map_or_else(|| "-".into(), |r| format!("{:.4} / {:.4}", r.median, r.max));
         let _ = writeln!(o, "| length over straight line, median / max | {lr} |\n");
         if !p.availability_by_distance.is_empty() {
@@ -105,7 +111,13 @@ pub fn render(s: &Score) -> String {
     if let Some(l) = &s.localisation {
         let _ = writeln!(o, "## Localisation\n\n| figure | value |\n|---|---|");
         let _ = writeln!(o, "| frames | {} |", l.frames);
-        let _ = writeln!(o, "| RMS / max / final error, all frames (mm) | {:.1} / {:.1} / {:.1} |", 1e3 * l.rms_m, 1e3 * l.max_m, 1e3 * l.final_m);
+        let _ = writeln!(
+            o,
+            "| RMS / max / final error, all frames (mm) | {:.1} / {:.1} / {:.1} |",
+            1e3 * l.rms_m,
+            1e3 * l.max_m,
+            1e3 * l.final_m
+        );
         let _ = writeln!(
             o,
             "| RMS / max error once settled (spread below {:.0} mm), from frame {} (mm) | {} / {} |\n",

@@ -24,14 +24,14 @@ pub fn match_items(detections: &[Item], truth: &[Item], gate_m: f64, gate_rad: f
     for (i, d) in detections.iter().enumerate() {
         for (j, t) in truth.iter().enumerate() {
             let dd = (d.distance_m - t.distance_m).abs();
-            if !(dd <= gate_m) {
+            if dd.is_nan() || dd > gate_m {
                 continue;
             }
             let da = match (d.theta_rad, t.theta_rad) {
                 (Some(a), Some(b)) => angle_diff(a, b).abs(),
                 _ => 0.0,
             };
-            if !(da <= gate_rad) {
+            if da.is_nan() || da > gate_rad {
                 continue;
             }
             pairs.push((dd / gate_m + if gate_rad > 0.0 { da / gate_rad } else { 0.0 }, i, j));

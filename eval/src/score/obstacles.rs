@@ -2,10 +2,10 @@
 //! (`docs/scoring.md`, "Obstacles").
 
 use super::ScoreSettings;
+use super::geometry::TrueGeometry;
 use super::landmarks::put_stats;
 use super::matching::{Item, match_items};
 use super::stats::Stats;
-use super::geometry::TrueGeometry;
 use super::tracks::{TrackScore, TruthItem, score_tracks};
 use crate::runformat::{RunObstacleFrame, RunTrack};
 use serde::{Deserialize, Serialize};
@@ -44,7 +44,13 @@ pub fn detection_items(f: &RunObstacleFrame) -> Vec<Item> {
     f.obstacles.iter().map(|o| Item { distance_m: o.distance_m, theta_rad: None }).collect()
 }
 
-pub fn score(ds: &Dataset, frames: &[RunObstacleFrame], tracks: &[RunTrack], s: &ScoreSettings, geom: Option<&TrueGeometry>) -> ObstacleScore {
+pub fn score(
+    ds: &Dataset,
+    frames: &[RunObstacleFrame],
+    tracks: &[RunTrack],
+    s: &ScoreSettings,
+    geom: Option<&TrueGeometry>,
+) -> ObstacleScore {
     let (mut window_frames, mut detected, mut false_detections, mut structure_detections) = (0, 0, 0, 0);
     let mut errors = Vec::new();
     for (f, d) in ds.meta.frames.iter().zip(frames) {

@@ -4,12 +4,12 @@
 //! the settings ([`super::geometry`] says how a collision is found).
 
 use super::ScoreSettings;
+use super::geometry::TrueGeometry;
 use super::stats::Stats;
 use crate::runformat::RunPath;
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use super::geometry::TrueGeometry;
 use tofpipe_core::dataset::Dataset;
 use tofpipe_core::path::PathStatus;
 

@@ -7,6 +7,7 @@
 //! list that a score does not have is removed from the folder, so that a
 //! folder scored again holds no stale plot.
 
+use super::localisation::{LocalisationScore, SETTLED_STD_M};
 use super::matching::match_items;
 use super::paths::AvailabilityBin;
 use super::{Score, ScoreSettings, landmarks, obstacles};
@@ -134,7 +135,7 @@ pub fn render(file: &str, score: &Score, ds: &Dataset, run: &RunData) -> std::re
                 .transpose()
         }
         "localisation.png" => match &score.localisation {
-            Some(l) if !l.errors.is_empty() => png(|a| localisation(a, &title("localisation error"), &l.errors)).map(Some),
+            Some(l) if !l.errors.is_empty() => png(|a| localisation(a, &title("localisation error"), l)).map(Some),
             _ => Ok(None),
         },
         "paths.png" => match &score.paths {
@@ -187,15 +188,27 @@ fn colour(k: usize) -> RGBColor {
     PALETTE[k % PALETTE.len()]
 }
 
+/// Runs of (time, distance) points.
+type Segments = Vec<Vec<(f64, f64)>>;
+
+/// A detection of a distance plot: (time, distance), the truth item it
+/// matches (index into [`DistancePlot::truth`]) and that item's distance.
+#[derive(Debug, Clone, Copy)]
+struct Detection {
+    t: f64,
+    d: f64,
+    hit: Option<(usize, f64)>,
+}
+
 /// A truth-against-detections plot: truth lines per item and detection
 /// points with the item they match.
 struct DistancePlot {
     /// Truth items by first appearance: id and the runs of consecutive
     /// frames it is in, as (time, distance).
-    truth: Vec<(String, Vec<Vec<(f64, f64)>>)>,
+    truth: Vec<(String, Segments)>,
     /// Detections: (time, distance), the matched item (index into
     /// `truth`) and that item's truth distance.
-    detections: Vec<(f64, f64, Option<(usize, f64)>)>,
+    detections: Vec<Detection>,
     times: (f64, f64),
     what: &'static str,
     /// The detection window (m).
@@ -211,7 +224,7 @@ impl DistancePlot {
     /// whose truth is in the window.
     fn window_errors(&self) -> Vec<f64> {
         let w = self.window;
-        self.detections.iter().filter_map(|&(_, d, m)| m.filter(|(_, t)| (w[0]..=w[1]).contains(t)).map(|(_, t)| 1e3 * (d - t))).collect()
+        self.detections.iter().filter_map(|x| x.hit.filter(|(_, t)| (w[0]..=w[1]).contains(t)).map(|(_, t)| 1e3 * (x.d - t))).collect()
     }
 }
 
@@ -225,7 +238,7 @@ fn distance_plot_data(
     matches: &dyn Fn(usize) -> Vec<Option<usize>>,
     what: &'static str,
 ) -> DistancePlot {
-    let mut items: Vec<(String, Vec<Vec<(f64, f64)>>)> = Vec::new();
+    let mut items: Vec<(String, Segments)> = Vec::new();
     let mut last_seen: Vec<usize> = Vec::new();
     let mut dets = Vec::new();
     for (i, f) in ds.meta.frames.iter().enumerate() {
@@ -256,7 +269,7 @@ fn distance_plot_data(
         for (j, d) in detections(i).into_iter().enumerate() {
             if d.is_finite() {
                 let hit = m.get(j).copied().flatten().and_then(|j| Some((*keys.get(j)?, t[j].1)));
-                dets.push((f.time_s, d, hit));
+                dets.push(Detection { t: f.time_s, d, hit });
             }
         }
     }
@@ -313,7 +326,7 @@ fn range_of(values: impl IntoIterator<Item = f64>) -> (f64, f64) {
 fn distance_plot(area: &Area, title: &str, p: &DistancePlot) -> DrawResult {
     let window = p.window;
     let (x0, x1) = range_of([p.times.0, p.times.1]);
-    let ys = p.truth.iter().flat_map(|(_, segs)| segs.iter().flatten().map(|&(_, d)| d)).chain(p.detections.iter().map(|&(_, d, _)| d));
+    let ys = p.truth.iter().flat_map(|(_, segs)| segs.iter().flatten().map(|&(_, d)| d)).chain(p.detections.iter().map(|x| x.d));
     let (y0, y1) = range_of(ys.chain(window));
     let mut chart = ChartBuilder::on(area)
         .caption(title, (crate::font::FAMILY, 18))
@@ -335,22 +348,22 @@ fn distance_plot(area: &Area, title: &str, p: &DistancePlot) -> DrawResult {
             }
         }
     }
-    let unmatched: Vec<(f64, f64)> = p.detections.iter().filter(|d| d.2.is_none()).map(|&(t, d, _)| (t, d)).collect();
+    let unmatched: Vec<(f64, f64)> = p.detections.iter().filter(|x| x.hit.is_none()).map(|x| (x.t, x.d)).collect();
     if !unmatched.is_empty() {
         chart
             .draw_series(unmatched.iter().map(|&xy| Circle::new(xy, 3, GREY.filled())))?
             .label("unmatched detection")
             .legend(|(x, y)| Circle::new((x + 9, y), 3, GREY.filled()));
     }
-    chart.draw_series(p.detections.iter().filter_map(|&(t, d, m)| m.map(|(k, _)| Circle::new((t, d), 3, colour(k).filled()))))?;
-    if p.detections.iter().any(|d| d.2.is_some()) {
+    chart.draw_series(p.detections.iter().filter_map(|x| x.hit.map(|(k, _)| Circle::new((x.t, x.d), 3, colour(k).filled()))))?;
+    if p.detections.iter().any(|x| x.hit.is_some()) {
         // One legend entry for the coloured points.
         chart
             .draw_series(std::iter::empty::<Circle<(f64, f64), u32>>())?
             .label("detection (colour of its match)")
             .legend(|(x, y)| Circle::new((x + 9, y), 3, BLACK.filled()));
     }
-    let pts = p.truth.iter().flat_map(|(_, segs)| segs.iter().flatten().copied()).chain(p.detections.iter().map(|&(t, d, _)| (t, d)));
+    let pts = p.truth.iter().flat_map(|(_, segs)| segs.iter().flatten().copied()).chain(p.detections.iter().map(|x| (x.t, x.d)));
     legend(&mut chart, emptiest_corner(pts, (x0, x1), (y0, y1)))
 }
 
@@ -423,6 +436,13 @@ fn nice(w: f64) -> f64 {
     }
 }
 
+/// `v` with at most three decimals, without trailing zeros.
+fn trim(v: f64) -> String {
+    let s = format!("{v:.3}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s.is_empty() || s == "-" { "0".into() } else { s.into() }
+}
+
 /// Bins of `values`: (left edge, width, counts).
 fn bins(values: &[f64]) -> (f64, f64, Vec<u32>) {
     let (lo, hi) = values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
@@ -442,14 +462,14 @@ fn histogram(area: &Area, title: &str, x_desc: &str, values: &[f64]) -> DrawResu
     let (x0, x1) = range_of([start, end, 0.0]);
     let top = counts.iter().copied().max().unwrap_or(1);
     let mean = values.iter().sum::<f64>() / values.len() as f64;
-    let title = format!("{title} ({} detections, mean {mean:+.1} mm)", values.len());
+    let x_desc = format!("{x_desc}: {} detections, mean {mean:+.1} mm, bins of {} mm", values.len(), trim(w));
     let mut chart = ChartBuilder::on(area)
-        .caption(title, (crate::font::FAMILY, 17))
+        .caption(title, (crate::font::FAMILY, 18))
         .margin(12)
         .x_label_area_size(42)
         .y_label_area_size(56)
         .build_cartesian_2d(x0..x1, 0u32..(top + top / 8 + 1))?;
-    mesh(&mut chart, x_desc, "detections")?;
+    mesh(&mut chart, &x_desc, "detections")?;
     let fill = PALETTE[0];
     chart.draw_series(counts.iter().enumerate().filter(|(_, c)| **c > 0).map(|(k, &c)| {
         let l = start + w * k as f64;
@@ -463,7 +483,8 @@ fn histogram(area: &Area, title: &str, x_desc: &str, values: &[f64]) -> DrawResu
     Ok(())
 }
 
-fn localisation(area: &Area, title: &str, errors: &[[f64; 4]]) -> DrawResult {
+fn localisation(area: &Area, title: &str, l: &LocalisationScore) -> DrawResult {
+    let errors = &l.errors;
     let (x0, x1) = range_of(errors.iter().map(|e| e[1]));
     let (y0, y1) = range_of(errors.iter().map(|e| e[3]).chain([0.0]));
     let mut chart = ChartBuilder::on(area)
@@ -477,8 +498,22 @@ fn localisation(area: &Area, title: &str, errors: &[[f64; 4]]) -> DrawResult {
     let c = PALETTE[0];
     chart.draw_series(LineSeries::new(errors.iter().map(|e| (e[1], e[3])), c.stroke_width(2)))?;
     chart.draw_series(errors.iter().map(|e| Circle::new((e[1], e[3]), 2, c.filled())))?;
+    // Where the filter settles (its spread stays small from there on).
+    let settled = l.settled_from_index.and_then(|i| errors.iter().find(|e| e[0] == i as f64)).map(|e| e[1]);
+    if let Some(x) = settled {
+        let g = RGBColor(44, 160, 44);
+        chart
+            .draw_series(std::iter::once(PathElement::new(vec![(x, y0), (x, y1)], g.stroke_width(2))))?
+            .label(format!("settled: spread below {:.0} mm from here", 1e3 * SETTLED_STD_M))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], g.stroke_width(2)));
+        let pts = errors.iter().map(|e| (e[1], e[3]));
+        legend(&mut chart, emptiest_corner(pts, (x0, x1), (y0, y1)))?;
+    }
     Ok(())
 }
+
+/// The part of a bin's bar one status covers: (from, to) frames.
+type StackSpan = fn(&AvailabilityBin) -> (usize, usize);
 
 fn availability(area: &Area, title: &str, bins: &[AvailabilityBin]) -> DrawResult {
     let x1 = bins.iter().map(|b| b.to_m).fold(0.0, f64::max);
@@ -491,7 +526,7 @@ fn availability(area: &Area, title: &str, bins: &[AvailabilityBin]) -> DrawResul
         .y_label_area_size(56)
         .build_cartesian_2d(x0..x1, 0u32..(top + top / 8 + 1))?;
     mesh(&mut chart, "distance of the nearest true obstacle ahead (m)", "frames")?;
-    let statuses: [(&str, RGBColor, fn(&AvailabilityBin) -> (usize, usize)); 3] = [
+    let statuses: [(&str, RGBColor, StackSpan); 3] = [
         ("ok", RGBColor(44, 160, 44), |b| (0, b.ok)),
         ("blocked", RGBColor(214, 39, 40), |b| (b.ok, b.ok + b.blocked)),
         ("no view", GREY, |b| (b.ok + b.blocked, b.ok + b.blocked + b.no_view)),
@@ -620,7 +655,7 @@ pub(crate) fn sample(dir: &Path) -> (Dataset, RunData) {
         .map(|f| RunPath {
             index: f.index,
             status: match f.index % 5 {
-                0 | 1 | 2 => PathStatus::Ok,
+                0..=2 => PathStatus::Ok,
                 3 => PathStatus::Blocked,
                 _ => PathStatus::NoView,
             },
@@ -709,11 +744,12 @@ mod tests {
         // The score counts the same matched detections in the window.
         let score = super::super::score(&ds, &run, &s).unwrap();
         assert_eq!(p.window_errors().len(), score.landmarks.detected);
-        assert!(p.detections.iter().any(|d| d.2.is_none()), "the sample has unmatched detections");
+        assert!(p.detections.iter().any(|x| x.hit.is_none()), "the sample has unmatched detections");
         let (start, w, counts) = bins(&[-1.0, 0.0, 2.5, 2.5]);
         assert_eq!(counts.iter().sum::<u32>(), 4);
         assert!(start <= -1.0 && start + w * counts.len() as f64 >= 2.5);
         assert_eq!(nice(0.13), 0.2);
         assert_eq!(nice(3.0), 5.0);
+        assert_eq!((trim(nice(0.013)), trim(10.0), trim(0.5)), ("0.02".to_string(), "10".to_string(), "0.5".to_string()));
     }
 }
