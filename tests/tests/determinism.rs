@@ -39,7 +39,8 @@ fn same_scene_and_seed_give_the_same_bytes() {
     render_to(&a);
     render_to(&b);
     let (fa, fb) = (files(&a), files(&b));
-    assert_eq!(fa.len(), 1 + 5 + 10);
+    // dataset.json, scene.toml, 5 frames, 10 previews.
+    assert_eq!(fa.len(), 2 + 5 + 10);
     for ((na, ba), (nb, bb)) in fa.iter().zip(&fb) {
         assert_eq!(na, nb);
         assert!(ba == bb, "{na} differs");

@@ -7,12 +7,14 @@
 //! list that a score does not have is removed from the folder, so that a
 //! folder scored again holds no stale plot.
 
+use super::geometry::TrueGeometry;
 use super::localisation::{LocalisationScore, SETTLED_STD_M};
 use super::matching::match_items;
+use super::obstacles::WALL_AHEAD;
 use super::paths::AvailabilityBin;
 use super::{Score, ScoreSettings, landmarks, obstacles};
 use crate::error::{EvalError, Result};
-use crate::runformat::RunData;
+use crate::runformat::{RunData, RunObstacleFrame};
 use plotters::coord::Shift;
 use plotters::coord::ranged1d::{Ranged, ValueFormatter};
 use plotters::prelude::*;
@@ -54,7 +56,9 @@ pub const PLOTS: [PlotInfo; 6] = [
         section: "obstacles",
         caption: "Obstacle distance against time (the pipe-navigation paper's Figure 13): the truth of each obstacle as a line, \
                   the run's obstacle detections as points in the colour of the truth obstacle they match (grey: no match), \
-                  the detection window shaded.",
+                  the detection window shaded. Where the dataset has its scene, the wall straight ahead on the true axis \
+                  (a T junction's far wall, a bend's outer wall, a closed end) is drawn too: detections of it are no \
+                  false detections.",
     },
     PlotInfo {
         file: "obstacle_errors.png",
@@ -89,9 +93,10 @@ pub fn info(file: &str) -> Option<&'static PlotInfo> {
 pub fn write_all(dir: &Path, score: &Score, ds: &Dataset, run: &RunData) -> Result<Vec<&'static PlotInfo>> {
     std::fs::create_dir_all(dir).map_err(|e| EvalError::io(dir, e))?;
     let mut written = Vec::new();
+    let inputs = Inputs::of(score, ds, run).map_err(|message| EvalError::Plot { path: dir.to_path_buf(), message })?;
     for p in &PLOTS {
         let path = dir.join(p.file);
-        match render(p.file, score, ds, run).map_err(|message| EvalError::Plot { path: path.clone(), message })? {
+        match render_with(p.file, score, &inputs).map_err(|message| EvalError::Plot { path: path.clone(), message })? {
             Some(png) => {
                 tofpipe_core::fsutil::write_atomic(&path, &png)?;
                 written.push(p);
@@ -108,28 +113,52 @@ pub fn write_all(dir: &Path, score: &Score, ds: &Dataset, run: &RunData) -> Resu
 
 /// The PNG of plot `file`, `None` when the score has no data for it.
 pub fn render(file: &str, score: &Score, ds: &Dataset, run: &RunData) -> std::result::Result<Option<Vec<u8>>, String> {
+    render_with(file, score, &Inputs::of(score, ds, run)?)
+}
+
+/// What the distance plots draw, gathered once for all plots.
+struct Inputs {
+    landmarks: DistancePlot,
+    /// `None` when the run has no `obstacles.json`.
+    obstacles: Option<DistancePlot>,
+}
+
+impl Inputs {
+    fn of(score: &Score, ds: &Dataset, run: &RunData) -> std::result::Result<Inputs, String> {
+        let s = &score.settings;
+        let obstacles = match &run.obstacles {
+            Some(frames) => {
+                let geom = TrueGeometry::of(ds).map_err(|e| format!("the true geometry: {e}"))?;
+                Some(obstacle_plot(ds, frames, s, geom.as_ref()))
+            }
+            None => None,
+        };
+        Ok(Inputs { landmarks: landmark_plot(ds, run, s), obstacles })
+    }
+}
+
+fn render_with(file: &str, score: &Score, inputs: &Inputs) -> std::result::Result<Option<Vec<u8>>, String> {
     if !crate::font::ensure_registered() {
         return Err("the plot font could not be registered".into());
     }
     let title = |what: &str| format!("{}, camera {}: {what}", score.scene, score.camera);
-    let s = &score.settings;
     match file {
         "landmarks.png" => {
-            let p = landmark_plot(ds, run, s);
-            p.has_data().then(|| png(|a| distance_plot(a, &title("landmark distance against time"), &p))).transpose()
+            let p = &inputs.landmarks;
+            p.has_data().then(|| png(|a| distance_plot(a, &title("landmark distance against time"), p))).transpose()
         }
         "landmark_errors.png" => {
-            let e = landmark_plot(ds, run, s).window_errors();
+            let e = inputs.landmarks.window_errors();
             (!e.is_empty())
                 .then(|| png(|a| histogram(a, &title("landmark range error in the window"), "signed range error (mm)", &e)))
                 .transpose()
         }
-        "obstacles.png" => match obstacle_plot(ds, run, s) {
-            Some(p) if p.has_data() => png(|a| distance_plot(a, &title("obstacle distance against time"), &p)).map(Some),
+        "obstacles.png" => match &inputs.obstacles {
+            Some(p) if p.has_data() => png(|a| distance_plot(a, &title("obstacle distance against time"), p)).map(Some),
             _ => Ok(None),
         },
         "obstacle_errors.png" => {
-            let e = obstacle_plot(ds, run, s).map(|p| p.window_errors()).unwrap_or_default();
+            let e = inputs.obstacles.as_ref().map(|p| p.window_errors()).unwrap_or_default();
             (!e.is_empty())
                 .then(|| png(|a| histogram(a, &title("obstacle distance error in the window"), "signed distance error (mm)", &e)))
                 .transpose()
@@ -221,19 +250,28 @@ impl DistancePlot {
     }
 
     /// Signed errors (detection minus truth, mm) of the matched detections
-    /// whose truth is in the window.
+    /// whose truth is in the window (the wall straight ahead is no truth
+    /// obstacle: the score's distance error leaves it out).
     fn window_errors(&self) -> Vec<f64> {
         let w = self.window;
-        self.detections.iter().filter_map(|x| x.hit.filter(|(_, t)| (w[0]..=w[1]).contains(t)).map(|(_, t)| 1e3 * (x.d - t))).collect()
+        self.detections
+            .iter()
+            .filter_map(|x| {
+                x.hit.filter(|&(k, t)| (w[0]..=w[1]).contains(&t) && self.truth[k].0 != WALL_AHEAD).map(|(_, t)| 1e3 * (x.d - t))
+            })
+            .collect()
     }
 }
 
-/// `truth(f)`: a frame's truth items (id, distance); `detections(i)`: the
+/// A frame's truth items, (id, distance), from its position and entry.
+type TruthOf<'a> = dyn Fn(usize, &FrameMeta) -> Vec<(String, f64)> + 'a;
+
+/// `truth(i, f)`: frame `i`'s truth items (id, distance); `detections(i)`: the
 /// detection distances of frame `i`; `matches(i)`: the truth item of each.
 fn distance_plot_data(
     ds: &Dataset,
     window: [f64; 2],
-    truth: &dyn Fn(&FrameMeta) -> Vec<(String, f64)>,
+    truth: &TruthOf<'_>,
     detections: &dyn Fn(usize) -> Vec<f64>,
     matches: &dyn Fn(usize) -> Vec<Option<usize>>,
     what: &'static str,
@@ -242,7 +280,7 @@ fn distance_plot_data(
     let mut last_seen: Vec<usize> = Vec::new();
     let mut dets = Vec::new();
     for (i, f) in ds.meta.frames.iter().enumerate() {
-        let t = truth(f);
+        let t = truth(i, f);
         let mut keys = Vec::with_capacity(t.len());
         for (id, d) in &t {
             let k = match items.iter().position(|(x, _)| x == id) {
@@ -283,7 +321,7 @@ fn landmark_plot(ds: &Dataset, run: &RunData, s: &ScoreSettings) -> DistancePlot
     distance_plot_data(
         ds,
         s.window_m,
-        &|f| f.truth.landmarks.iter().map(|l| (l.id.clone(), l.distance_m)).collect(),
+        &|_, f| f.truth.landmarks.iter().map(|l| (l.id.clone(), l.distance_m)).collect(),
         &|i| run.detections.get(i).map(|d| d.landmarks.iter().map(|l| l.distance_m).collect()).unwrap_or_default(),
         &|i| matches.get(i).cloned().unwrap_or_default(),
         "landmark",
@@ -291,23 +329,44 @@ fn landmark_plot(ds: &Dataset, run: &RunData, s: &ScoreSettings) -> DistancePlot
 }
 
 /// `None` when the run has no `obstacles.json`.
-fn obstacle_plot(ds: &Dataset, run: &RunData, s: &ScoreSettings) -> Option<DistancePlot> {
-    let frames = run.obstacles.as_ref()?;
+/// The truth obstacles and, with the true geometry, the wall straight
+/// ahead: a detection matching no truth obstacle but within the gate of
+/// the wall is the wall's, as the score counts it.
+fn obstacle_plot(ds: &Dataset, frames: &[RunObstacleFrame], s: &ScoreSettings, geom: Option<&TrueGeometry>) -> DistancePlot {
+    let walls: Vec<Option<f64>> = ds.meta.frames.iter().map(|f| geom.and_then(|g| g.wall_ahead_m(f))).collect();
     let matches: Vec<Vec<Option<usize>>> = ds
         .meta
         .frames
         .iter()
         .zip(frames)
-        .map(|(f, d)| match_items(&obstacles::detection_items(d), &obstacles::truth_items(f), s.obstacle_gate_m, 0.0))
+        .zip(&walls)
+        .map(|((f, d), wall)| {
+            let m = match_items(&obstacles::detection_items(d), &obstacles::truth_items(f), s.obstacle_gate_m, 0.0);
+            let n = f.truth.obstacles.len();
+            m.iter()
+                .zip(&d.obstacles)
+                .map(|(m, o)| match (m, wall) {
+                    (Some(j), _) => Some(*j),
+                    (None, Some(w)) if (o.distance_m - w).abs() <= s.obstacle_gate_m => Some(n),
+                    _ => None,
+                })
+                .collect()
+        })
         .collect();
-    Some(distance_plot_data(
+    distance_plot_data(
         ds,
         s.window_m,
-        &|f| f.truth.obstacles.iter().map(|o| (o.id.clone(), o.distance_m)).collect(),
+        &|i, f| {
+            let mut v: Vec<(String, f64)> = f.truth.obstacles.iter().map(|o| (o.id.clone(), o.distance_m)).collect();
+            if let Some(w) = walls[i] {
+                v.push((WALL_AHEAD.to_string(), w));
+            }
+            v
+        },
         &|i| frames.get(i).map(|d| d.obstacles.iter().map(|o| o.distance_m).collect()).unwrap_or_default(),
         &|i| matches.get(i).cloned().unwrap_or_default(),
         "obstacle",
-    ))
+    )
 }
 
 /// A padded axis range holding every finite value.
@@ -344,7 +403,8 @@ fn distance_plot(area: &Area, title: &str, p: &DistancePlot) -> DrawResult {
         for (n, seg) in segs.iter().enumerate() {
             let s = chart.draw_series(LineSeries::new(seg.iter().copied(), c.stroke_width(2)))?;
             if n == 0 {
-                s.label(format!("{id} (truth)")).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+                s.label(if id == WALL_AHEAD { "wall straight ahead (truth)".to_string() } else { format!("{id} (truth)") })
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
             }
         }
     }
