@@ -7,7 +7,8 @@
 //! ```text
 //! DIR/scenario.json  what was run (written first: it marks the folder as a
 //!                    scenario's, which a later run may replace)
-//! DIR/scene.toml   the scene with the scenario's scene overrides applied
+//! DIR/NAME.toml    the scene (named as its file) with the scenario's scene
+//!                  overrides applied
 //! DIR/map.toml     the landmark map of its route (when it has one)
 //! DIR/data/        the dataset (tofpipe render)
 //! DIR/run/         the run (tofpipe navigate, or the user's navigator)
@@ -141,7 +142,8 @@ impl Scenario {
             "navigator": nav.describe(),
         });
         tofpipe_core::fsutil::write_json_atomic(&dir.join(SCENARIO_FILE), &marker)?;
-        let scene = dir.join("scene.toml");
+        // Under the scene file's own name: the dataset records it.
+        let scene = dir.join(self.scene.file_name().unwrap_or(std::ffi::OsStr::new("scene.toml")));
         tofpipe_core::fsutil::write_atomic(&scene, scene_text(&self.scene, &self.scene_sets)?.as_bytes())?;
         let data = dir.join("data");
         render_dataset(

@@ -151,6 +151,7 @@ pub fn run(cli: &SweepCli) -> Result<String> {
             let rate =
                 if s.ran > 0 && s.seconds > 0.0 { format!(", {:.2} points/min", s.ran as f64 * 60.0 / s.seconds) } else { String::new() };
             let plots = match (s.plots, sweep.manifest.shard) {
+                (Some(0), _) => "\n  no plots: no parameter has more than one value".to_string(),
                 (Some(n), _) => format!("\n  {}/plots/: {n} PNG (each metric against each parameter)", out.display()),
                 (None, Some(sh)) if sh.count > 1 => format!("\n  plots: after `tofpipe sweep merge` of the shards (this is shard {sh})"),
                 (None, _) => String::new(),
@@ -188,12 +189,11 @@ fn prepare(cli: &SweepCli, shard: Option<Shard>) -> Result<Sweep> {
     let base = Scenario {
         scene: scene.clone(),
         camera: cli.camera.clone(),
-        sets: Vec::new(),
-        scene_sets: Vec::new(),
         seed: cli.seed,
         frames: cli.frames,
         map: cli.map,
         previews: false,
+        ..Scenario::default()
     };
     grid.validate(&base)?;
     let spec = GridSpec::new(&grid, &scene, &cli.camera, cli.seed, cli.frames, cli.map, navigator.describe())?;
