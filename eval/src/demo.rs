@@ -20,7 +20,10 @@ use std::sync::atomic::AtomicBool;
 /// to the current folder.
 pub fn network_scene() -> PathBuf {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes/network.toml");
-    if p.exists() { p } else { PathBuf::from("scenes/network.toml") }
+    match std::fs::canonicalize(&p) {
+        Ok(p) => p,
+        Err(_) => PathBuf::from("scenes/network.toml"),
+    }
 }
 
 fn pct(v: Option<f64>) -> String {

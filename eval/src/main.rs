@@ -6,7 +6,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use tofpipe_eval::error::EvalError;
 use tofpipe_eval::{bench, crosscheck, demo, limits, map_cmd, navigate, regress, report, score, sweep};
 use tofpipe_sim::SimError;
@@ -219,30 +219,10 @@ fn progress_bar(len: usize, what: &str) -> ProgressBar {
     bar
 }
 
-/// Set by the first SIGINT, SIGTERM or SIGHUP: renders stop starting
+/// The interrupt flag of `render` and `demo`: renders stop starting
 /// frames, remove their partial folder and exit with status 130.
-static INTERRUPTED: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
-
-/// Exit status after an interrupt (128 + SIGINT, as shells report it).
-const EXIT_INTERRUPTED: u8 = 130;
-
-/// Installs the handler once: the first signal asks the render to stop and
-/// clean up; a second one exits at once (the next render to the same --out
-/// removes what is left).
 fn interrupt_flag() -> Arc<AtomicBool> {
-    INTERRUPTED
-        .get_or_init(|| {
-            let flag = Arc::new(AtomicBool::new(false));
-            let f = flag.clone();
-            let _ = ctrlc::set_handler(move || {
-                if f.swap(true, Ordering::SeqCst) {
-                    std::process::exit(EXIT_INTERRUPTED.into());
-                }
-                eprintln!("\ninterrupted: finishing the frames in flight and removing the partial dataset (again to quit at once)");
-            });
-            flag
-        })
-        .clone()
+    tofpipe_eval::interrupt::flag("finishing the frames in flight and removing the partial dataset")
 }
 
 fn render(opts: &RenderOptions) -> Result<String, EvalError> {
@@ -258,7 +238,7 @@ fn render(opts: &RenderOptions) -> Result<String, EvalError> {
         Ok(s) => s,
         Err(e @ SimError::Interrupted { .. }) => {
             eprintln!("error: {e}");
-            std::process::exit(EXIT_INTERRUPTED.into());
+            std::process::exit(tofpipe_eval::interrupt::EXIT_INTERRUPTED.into());
         }
         Err(e) => return Err(e.into()),
     };
@@ -286,7 +266,7 @@ fn run(cli: Cli) -> Result<String, EvalError> {
         Command::Demo { out, camera, frames } => match demo::run(&out, &camera, frames, Some(interrupt_flag())) {
             Err(e @ EvalError::Sim(SimError::Interrupted { .. })) => {
                 eprintln!("error: {e}");
-                std::process::exit(EXIT_INTERRUPTED.into());
+                std::process::exit(tofpipe_eval::interrupt::EXIT_INTERRUPTED.into());
             }
             r => r,
         },

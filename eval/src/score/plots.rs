@@ -1,6 +1,6 @@
 //! The score's plots (PNG, `plotters`), written into `OUT/plots/`.
 //!
-//! Each plot is drawn into an RGB buffer with the font of [`crate::font`]
+//! Each plot is drawn into an RGB buffer with the font of [`crate::style`]
 //! and encoded as PNG, so the same score gives the same bytes on any
 //! machine; each file is written atomically. Only plots with data are
 //! written ([`PLOTS`] lists every one, with its caption); a plot of the
@@ -138,7 +138,7 @@ impl Inputs {
 }
 
 fn render_with(file: &str, score: &Score, inputs: &Inputs) -> std::result::Result<Option<Vec<u8>>, String> {
-    if !crate::font::ensure_registered() {
+    if !crate::style::ensure_registered() {
         return Err("the plot font could not be registered".into());
     }
     let title = |what: &str| format!("{}, camera {}: {what}", score.scene, score.camera);
@@ -197,24 +197,10 @@ fn png(draw: impl FnOnce(&Area) -> DrawResult) -> std::result::Result<Vec<u8>, S
     Ok(out)
 }
 
-/// Colours of the truth items, in the order they first appear (grey is
-/// kept for what matches nothing).
-const PALETTE: [RGBColor; 9] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(188, 189, 34),
-    RGBColor(23, 190, 207),
-];
-const GREY: RGBColor = RGBColor(150, 150, 150);
 const WINDOW: RGBColor = RGBColor(255, 236, 179);
 
 fn colour(k: usize) -> RGBColor {
-    PALETTE[k % PALETTE.len()]
+    crate::style::PALETTE[k % crate::style::PALETTE.len()]
 }
 
 /// Runs of (time, distance) points.
@@ -388,7 +374,7 @@ fn distance_plot(area: &Area, title: &str, p: &DistancePlot) -> DrawResult {
     let ys = p.truth.iter().flat_map(|(_, segs)| segs.iter().flatten().map(|&(_, d)| d)).chain(p.detections.iter().map(|x| x.d));
     let (y0, y1) = range_of(ys.chain(window));
     let mut chart = ChartBuilder::on(area)
-        .caption(title, (crate::font::FAMILY, 18))
+        .caption(title, (crate::style::FAMILY, 18))
         .margin(12)
         .x_label_area_size(42)
         .y_label_area_size(56)
@@ -411,9 +397,9 @@ fn distance_plot(area: &Area, title: &str, p: &DistancePlot) -> DrawResult {
     let unmatched: Vec<(f64, f64)> = p.detections.iter().filter(|x| x.hit.is_none()).map(|x| (x.t, x.d)).collect();
     if !unmatched.is_empty() {
         chart
-            .draw_series(unmatched.iter().map(|&xy| Circle::new(xy, 3, GREY.filled())))?
+            .draw_series(unmatched.iter().map(|&xy| Circle::new(xy, 3, crate::style::GREY.filled())))?
             .label("unmatched detection")
-            .legend(|(x, y)| Circle::new((x + 9, y), 3, GREY.filled()));
+            .legend(|(x, y)| Circle::new((x + 9, y), 3, crate::style::GREY.filled()));
     }
     chart.draw_series(p.detections.iter().filter_map(|x| x.hit.map(|(k, _)| Circle::new((x.t, x.d), 3, colour(k).filled()))))?;
     if p.detections.iter().any(|x| x.hit.is_some()) {
@@ -458,8 +444,8 @@ where
         .configure_mesh()
         .x_desc(x)
         .y_desc(y)
-        .label_style((crate::font::FAMILY, 13))
-        .axis_desc_style((crate::font::FAMILY, 14))
+        .label_style((crate::style::FAMILY, 13))
+        .axis_desc_style((crate::style::FAMILY, 14))
         .light_line_style(BLACK.mix(0.05))
         .bold_line_style(BLACK.mix(0.15))
         .draw()?;
@@ -474,7 +460,7 @@ where
     chart
         .configure_series_labels()
         .position(pos)
-        .label_font((crate::font::FAMILY, 12))
+        .label_font((crate::style::FAMILY, 12))
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK.mix(0.4))
         .draw()?;
@@ -524,13 +510,13 @@ fn histogram(area: &Area, title: &str, x_desc: &str, values: &[f64]) -> DrawResu
     let mean = values.iter().sum::<f64>() / values.len() as f64;
     let x_desc = format!("{x_desc}: {} detections, mean {mean:+.1} mm, bins of {} mm", values.len(), trim(w));
     let mut chart = ChartBuilder::on(area)
-        .caption(title, (crate::font::FAMILY, 18))
+        .caption(title, (crate::style::FAMILY, 18))
         .margin(12)
         .x_label_area_size(42)
         .y_label_area_size(56)
         .build_cartesian_2d(x0..x1, 0u32..(top + top / 8 + 1))?;
     mesh(&mut chart, &x_desc, "detections")?;
-    let fill = PALETTE[0];
+    let fill = crate::style::PALETTE[0];
     chart.draw_series(counts.iter().enumerate().filter(|(_, c)| **c > 0).map(|(k, &c)| {
         let l = start + w * k as f64;
         Rectangle::new([(l, 0), (l + w, c)], fill.filled())
@@ -548,14 +534,14 @@ fn localisation(area: &Area, title: &str, l: &LocalisationScore) -> DrawResult {
     let (x0, x1) = range_of(errors.iter().map(|e| e[1]));
     let (y0, y1) = range_of(errors.iter().map(|e| e[3]).chain([0.0]));
     let mut chart = ChartBuilder::on(area)
-        .caption(title, (crate::font::FAMILY, 18))
+        .caption(title, (crate::style::FAMILY, 18))
         .margin(12)
         .x_label_area_size(42)
         .y_label_area_size(56)
         .build_cartesian_2d(x0..x1, y0..y1)?;
     mesh(&mut chart, "true arc length along the route (m)", "error, estimate minus truth (m)")?;
     chart.draw_series(std::iter::once(PathElement::new(vec![(x0, 0.0), (x1, 0.0)], BLACK.mix(0.6).stroke_width(1))))?;
-    let c = PALETTE[0];
+    let c = crate::style::PALETTE[0];
     chart.draw_series(LineSeries::new(errors.iter().map(|e| (e[1], e[3])), c.stroke_width(2)))?;
     chart.draw_series(errors.iter().map(|e| Circle::new((e[1], e[3]), 2, c.filled())))?;
     // Where the filter settles (its spread stays small from there on).
@@ -580,7 +566,7 @@ fn availability(area: &Area, title: &str, bins: &[AvailabilityBin]) -> DrawResul
     let x0 = bins.iter().map(|b| b.from_m).fold(x1, f64::min).min(0.0);
     let top = bins.iter().map(|b| b.frames as u32).max().unwrap_or(1);
     let mut chart = ChartBuilder::on(area)
-        .caption(title, (crate::font::FAMILY, 18))
+        .caption(title, (crate::style::FAMILY, 18))
         .margin(12)
         .x_label_area_size(42)
         .y_label_area_size(56)
@@ -589,7 +575,7 @@ fn availability(area: &Area, title: &str, bins: &[AvailabilityBin]) -> DrawResul
     let statuses: [(&str, RGBColor, StackSpan); 3] = [
         ("ok", RGBColor(44, 160, 44), |b| (0, b.ok)),
         ("blocked", RGBColor(214, 39, 40), |b| (b.ok, b.ok + b.blocked)),
-        ("no view", GREY, |b| (b.ok + b.blocked, b.ok + b.blocked + b.no_view)),
+        ("no view", crate::style::GREY, |b| (b.ok + b.blocked, b.ok + b.blocked + b.no_view)),
     ];
     for (name, c, span) in statuses {
         chart

@@ -26,7 +26,7 @@ use runner::{Outcome, RunOptions, Sweep};
 use shard::Shard;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 
 /// `tofpipe sweep`'s arguments.
 #[derive(Debug, Clone, clap::Args)]
@@ -99,22 +99,10 @@ pub struct MergeCli {
     pub no_plots: bool,
 }
 
-/// Set by the first SIGINT, SIGTERM or SIGHUP: the sweep stops starting
-/// points, stops its renders between frames and exits with status 130.
+/// The interrupt flag: the sweep stops starting points, stops its renders
+/// between frames and exits with status 130.
 fn interrupt_flag() -> Arc<AtomicBool> {
-    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
-    FLAG.get_or_init(|| {
-        let flag = Arc::new(AtomicBool::new(false));
-        let f = flag.clone();
-        let _ = ctrlc::set_handler(move || {
-            if f.swap(true, Ordering::SeqCst) {
-                std::process::exit(130);
-            }
-            eprintln!("\ninterrupted: stopping the points in flight; the complete points are kept (again to quit at once)");
-        });
-        flag
-    })
-    .clone()
+    crate::interrupt::flag("stopping the points in flight; the complete points are kept")
 }
 
 /// Runs `tofpipe sweep` (or `sweep merge`); an interrupted sweep exits

@@ -21,20 +21,6 @@ const LEGEND_W: u32 = 230;
 /// More lines than this get no legend (the caption says how many).
 const MAX_LEGEND: usize = 16;
 
-/// Tableau's ten colours.
-const COLOURS: [RGBColor; 10] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-    RGBColor(188, 189, 34),
-    RGBColor(23, 190, 207),
-];
-
 /// A file name from a key or metric name: letters, digits, `.`, `_`, `-`.
 pub fn file_name(name: &str) -> String {
     name.chars().map(|c| if c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-') { c } else { '_' }).collect()
@@ -47,7 +33,7 @@ pub fn plot_path(dir: &Path, key: &str, metric: &str) -> PathBuf {
 
 /// Writes every plot into `dir`; returns how many.
 pub fn write_all(dir: &Path, grid: &Grid, rows: &[Row], metrics: &[String]) -> Result<usize> {
-    if !crate::font::ensure_registered() {
+    if !crate::style::ensure_registered() {
         return Err(EvalError::Plot { path: dir.to_path_buf(), message: "the plots' font could not be registered".into() });
     }
     let mut n = 0;
@@ -145,7 +131,7 @@ fn draw(grid: &Grid, i: usize, rows: &[Row], metric: &str) -> std::result::Resul
         let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| err(&e))?;
         let (plot, side) = root.split_horizontally(SIZE.0);
-        let font = crate::font::FAMILY;
+        let font = crate::style::FAMILY;
         let caption = if lines.len() > MAX_LEGEND {
             format!("{metric} ({} lines: the other parameters)", lines.len())
         } else if lines.iter().all(|l| l.points.is_empty()) {
@@ -184,13 +170,13 @@ fn draw(grid: &Grid, i: usize, rows: &[Row], metric: &str) -> std::result::Resul
         let n = lines.len();
         let widen = |k: usize| if (2..=MAX_LEGEND).contains(&n) { ((n - 1 - k) * 6 / (n - 1)) as u32 } else { 0 };
         for (k, l) in lines.iter().enumerate() {
-            let c = COLOURS[k % COLOURS.len()];
+            let c = crate::style::PALETTE[k % crate::style::PALETTE.len()];
             chart.draw_series(LineSeries::new(l.points.clone(), c.stroke_width(2 + widen(k)))).map_err(|e| err(&e))?;
             chart.draw_series(l.points.iter().map(|&q| Circle::new(q, 3 + widen(k) / 2, c.filled()))).map_err(|e| err(&e))?;
         }
         if legend {
             for (k, l) in lines.iter().enumerate() {
-                let c = COLOURS[k % COLOURS.len()];
+                let c = crate::style::PALETTE[k % crate::style::PALETTE.len()];
                 let y = 40 + 20 * k as i32;
                 side.draw(&PathElement::new(vec![(4, y), (26, y)], c.stroke_width(2 + widen(k)))).map_err(|e| err(&e))?;
                 side.draw(&Circle::new((15, y), 3 + widen(k) / 2, c.filled())).map_err(|e| err(&e))?;
