@@ -245,16 +245,14 @@ fn render(opts: &RenderOptions) -> Result<String, EvalError> {
     for n in &summary.notes {
         eprintln!("note: {n}");
     }
+    let out = summary.out.display();
+    let previews = if opts.previews { format!("\n  {out}/preview/000000_range.png, _amplitude.png ..") } else { String::new() };
     Ok(format!(
-        "wrote {} frames (seed {}) to {} ({:.1} MB) in {:.2} s:\n  {}/dataset.json\n  {}/frames/000000.exr ..\n  {}/preview/000000_range.png, _amplitude.png ..",
+        "wrote {} frames (seed {}) to {out} ({:.1} MB) in {:.2} s:\n  {out}/dataset.json\n  {out}/scene.toml\n  {out}/frames/000000.exr ..{previews}",
         summary.frames,
         summary.seed,
-        summary.out.display(),
         summary.bytes as f64 / 1e6,
         t0.elapsed().as_secs_f64(),
-        summary.out.display(),
-        summary.out.display(),
-        summary.out.display()
     ))
 }
 
@@ -341,16 +339,24 @@ fn run(cli: Cli) -> Result<String, EvalError> {
     }
 }
 
+/// Prints a command's answer; a reader that stopped reading (`tofpipe
+/// limits | head`) is not an error.
+fn print_answer(text: &str) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    let _ = writeln!(out, "{text}").and_then(|()| out.flush());
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
         Ok(msg) => {
-            println!("{msg}");
+            print_answer(&msg);
             ExitCode::SUCCESS
         }
         // The regression table is the answer, failing or not.
         Err(EvalError::Regression(table)) => {
-            println!("{table}");
+            print_answer(&table);
             ExitCode::FAILURE
         }
         Err(e) => {
