@@ -13,20 +13,20 @@
 //! |--------------|-----------------------------|---------|--------------|-------------|--------|
 //! | `pipe`       | `nominal_diameter_m`        | 0.40    | [0, 100]     | m (0: unknown) | the paper's pipe; this crate (see field) |
 //! | `gating`     | `amplitude_per_count`       | 1e-5    | (0, 1e6]     | camera amplitude unit per SR3000 count | this crate (see below) |
-//! | `gating`     | `fit_min_amplitude_counts`  | 3000    | [0, 1e6]     | SR3000 counts | seed 000 section 5.1.2 |
-//! | `gating`     | `fit_max_range_m`           | 1.5     | (0, 100]     | m           | seed 000 section 5.1.2 |
-//! | `gating`     | `min_amplitude_counts`      | 500     | [0, 1e6]     | SR3000 counts | seed 000 section 3.4 |
-//! | `gating`     | `fit_subsample`             | 1       | [1, 1000]    | points      | seed 000 section 5.2 used 10 |
-//! | `filters`    | `smoothing`                 | false   | bool         |             | seed 003 section II.C, stage 1 |
-//! | `filters`    | `jump_edges`                | true    | bool         |             | seed 003 section II.C, stage 2 |
-//! | `filters`    | `jump_edge_angle_deg`       | 5       | (0, 89]      | degrees     | not given in seed 003 (see field) |
-//! | `fit`        | `outlier_threshold_m`       | 0.10    | (0, 10]      | m           | seed 000 section 5.1.2 (`t`) |
+//! | `gating`     | `fit_min_amplitude_counts`  | 3000    | [0, 1e6]     | SR3000 counts | the pipe-navigation paper section 5.1.2 |
+//! | `gating`     | `fit_max_range_m`           | 1.5     | (0, 100]     | m           | the pipe-navigation paper section 5.1.2 |
+//! | `gating`     | `min_amplitude_counts`      | 500     | [0, 1e6]     | SR3000 counts | the pipe-navigation paper section 3.4 |
+//! | `gating`     | `fit_subsample`             | 1       | [1, 1000]    | points      | the pipe-navigation paper section 5.2 used 10 |
+//! | `filters`    | `smoothing`                 | false   | bool         |             | the grasping paper section II.C, stage 1 |
+//! | `filters`    | `jump_edges`                | true    | bool         |             | the grasping paper section II.C, stage 2 |
+//! | `filters`    | `jump_edge_angle_deg`       | 5       | (0, 89]      | degrees     | not given in the grasping paper (see field) |
+//! | `fit`        | `outlier_threshold_m`       | 0.10    | (0, 10]      | m           | the pipe-navigation paper section 5.1.2 (`t`) |
 //! | `fit`        | `refine_threshold_m`        | 0.015   | [0, 10]      | m           | this crate (see field) |
-//! | `fit`        | `cone`                      | true    | bool         |             | seed 000 section 3.1 |
+//! | `fit`        | `cone`                      | true    | bool         |             | the pipe-navigation paper section 3.1 |
 //! | `fit`        | `always_fit_both`           | false   | bool         |             | this crate |
 //! | `fit`        | `coarse_subsample`          | 16      | [1, 1000]    | points      | this crate |
 //! | `fit`        | `refine_step_m`             | 0.0005  | (0, 10]      | m           | this crate |
-//! | `fit`        | `min_cone_apex_m`           | 2.0     | [0, 1000]    | m           | seed 000 section 5.2 |
+//! | `fit`        | `min_cone_apex_m`           | 2.0     | [0, 1000]    | m           | the pipe-navigation paper section 5.2 |
 //! | `fit`        | `min_points`                | 100     | [7, 1e7]     | points      | this crate |
 //! | `fit`        | `max_iterations`            | 4000    | [1, 1e7]     | iterations  | this crate |
 //! | `fit`        | `tolerance_m`               | 3e-4    | (0, 1]       | m           | this crate |
@@ -37,12 +37,12 @@
 //! | `fit`        | `min_radius_m`              | 0.05    | (0, 100], below `max_radius_m` | m | this crate |
 //! | `fit`        | `max_radius_m`              | 1.0     | (0, 100]     | m           | this crate |
 //! | `fit`        | `max_tilt_deg`              | 45      | (0, 89]      | degrees     | this crate |
-//! | `landmarks`  | `deviation_threshold_m`     | 0.03    | (0, 10]      | m           | seed 000 section 5.2 |
-//! | `landmarks`  | `min_blob_pixels`           | 20      | [1, 1e7]     | pixels      | seed 000 section 3.2 |
-//! | `landmarks`  | `min_area_m2`               | 0.01    | [0, 100]     | m^2         | seed 000 section 5.2 |
-//! | `landmarks`  | `min_adjacent_edge_m`       | 0.10    | [0, 100]     | m           | seed 000 section 5.2 |
-//! | `landmarks`  | `max_internal_edge_m`       | 0.10    | (0, 100]     | m           | seed 000 section 5.2 |
-//! | `landmarks`  | `min_edge_ratio`            | 2.0     | [0, 1000]    |             | seed 000 section 5.2 |
+//! | `landmarks`  | `deviation_threshold_m`     | 0.03    | (0, 10]      | m           | the pipe-navigation paper section 5.2 |
+//! | `landmarks`  | `min_blob_pixels`           | 20      | [1, 1e7]     | pixels      | the pipe-navigation paper section 3.2 |
+//! | `landmarks`  | `min_area_m2`               | 0.01    | [0, 100]     | m^2         | the pipe-navigation paper section 5.2 |
+//! | `landmarks`  | `min_adjacent_edge_m`       | 0.10    | [0, 100]     | m           | the pipe-navigation paper section 5.2 |
+//! | `landmarks`  | `max_internal_edge_m`       | 0.10    | (0, 100]     | m           | the pipe-navigation paper section 5.2 |
+//! | `landmarks`  | `min_edge_ratio`            | 2.0     | [0, 1000]    |             | the pipe-navigation paper section 5.2 |
 //! | `landmarks`  | `theta_band_m`              | 0.10    | [0, 100]     | m           | this crate (see field) |
 //! | `landmarks`  | `edge_estimate`             | `rim_fit` | `lowest_pixel`, `lowest_pair_midpoint`, `rim_fit` | | paper: `lowest_pixel` (see field) |
 //! | `landmarks`  | `edge_window_deg`           | 30      | (0, 180]     | degrees     | this crate (see field) |
@@ -50,10 +50,10 @@
 //! | `landmarks`  | `trend_bin_m`               | 0.10    | (0.001, 10]  | m           | this crate |
 //! | `landmarks`  | `noise_k`                   | 3       | [0, 100]     | sigma       | this crate (see field); 0: paper |
 //! | `landmarks`  | `internal_edge_quantile`    | 0.9     | (0, 1]       |             | this crate (see field); 1: paper |
-//! | `tracking`   | `gate_distance_m`           | 0.10    | (0, 100]     | m           | seed 000 section 3.3 |
-//! | `tracking`   | `gate_angle_deg`            | 23      | (0, 180]     | degrees     | seed 000 section 3.3 |
-//! | `tracking`   | `confirm_frames`            | 5       | [1, 1e6]     | frames      | seed 000 section 3.3 |
-//! | `tracking`   | `max_missed_frames`         | 1       | [0, 1e6]     | frames      | seed 000 section 3.3 |
+//! | `tracking`   | `gate_distance_m`           | 0.10    | (0, 100]     | m           | the pipe-navigation paper section 3.3 |
+//! | `tracking`   | `gate_angle_deg`            | 23      | (0, 180]     | degrees     | the pipe-navigation paper section 3.3 |
+//! | `tracking`   | `confirm_frames`            | 5       | [1, 1e6]     | frames      | the pipe-navigation paper section 3.3 |
+//! | `tracking`   | `max_missed_frames`         | 1       | [0, 1e6]     | frames      | the pipe-navigation paper section 3.3 |
 //! | `tracking`   | `predict`                   | true    | bool         |             | this crate (see field) |
 //! | `tracking`   | `prediction_window_frames`  | 10      | [1, 1e6]     | frames      | this crate |
 //! | `localisation` | every field              |         |              |             | [`crate::localise`] module docs |
@@ -72,7 +72,7 @@
 //!
 //! ## Amplitude units
 //!
-//! Seed 000 states its amplitude thresholds in SR3000 raw counts. A camera's
+//! The pipe-navigation paper states its amplitude thresholds in SR3000 raw counts. A camera's
 //! amplitude is compared with `counts * amplitude_per_count`. For real
 //! SR3000/SR4000 recordings set `amplitude_per_count = 1.0`. The default,
 //! 1e-5, is for the simulator's ideal profile, whose amplitude is
@@ -88,41 +88,41 @@ use crate::tomldoc::{Limit, TomlDoc, fmt_num};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-/// Seed 000 section 5.1.2: fitting uses only points brighter than 3000
+/// The pipe-navigation paper section 5.1.2: fitting uses only points brighter than 3000
 /// SR3000 counts.
 pub const SEED_FIT_MIN_AMPLITUDE_COUNTS: f64 = 3000.0;
-/// Seed 000 section 5.1.2: fitting uses only points closer than 1.5 m.
+/// The pipe-navigation paper section 5.1.2: fitting uses only points closer than 1.5 m.
 pub const SEED_FIT_MAX_RANGE_M: f64 = 1.5;
-/// Seed 000 section 3.4: pixels darker than 500 counts give erroneous ranges.
+/// The pipe-navigation paper section 3.4: pixels darker than 500 counts give erroneous ranges.
 pub const SEED_MIN_AMPLITUDE_COUNTS: f64 = 500.0;
-/// Seed 000 section 5.2: each image was subsampled by a factor of ten.
+/// The pipe-navigation paper section 5.2: each image was subsampled by a factor of ten.
 pub const SEED_SUBSAMPLE: usize = 10;
-/// Seed 000 section 5.1.2: the M-SAC outlier threshold `t` of equation 2
+/// The pipe-navigation paper section 5.1.2: the M-SAC outlier threshold `t` of equation 2
 /// ("t^2 ... was set to ten cm", read as t = 10 cm).
 pub const SEED_OUTLIER_THRESHOLD_M: f64 = 0.10;
-/// Seed 000 section 5.2: a cone converging closer than 2 m is replaced by
+/// The pipe-navigation paper section 5.2: a cone converging closer than 2 m is replaced by
 /// the cylinder fit.
 pub const SEED_MIN_CONE_APEX_M: f64 = 2.0;
-/// Seed 000 section 5.2: deviations beyond 3 cm are landmark candidates.
+/// The pipe-navigation paper section 5.2: deviations beyond 3 cm are landmark candidates.
 pub const SEED_DEVIATION_THRESHOLD_M: f64 = 0.03;
-/// Seed 000 section 3.2: blobs under 20 pixels are dropped.
+/// The pipe-navigation paper section 3.2: blobs under 20 pixels are dropped.
 pub const SEED_MIN_BLOB_PIXELS: usize = 20;
-/// Seed 000 section 5.2: a landmark's 3D area exceeds 100 cm^2.
+/// The pipe-navigation paper section 5.2: a landmark's 3D area exceeds 100 cm^2.
 pub const SEED_MIN_AREA_M2: f64 = 0.01;
-/// Seed 000 section 5.2: a landmark has an adjacent edge over 10 cm.
+/// The pipe-navigation paper section 5.2: a landmark has an adjacent edge over 10 cm.
 pub const SEED_MIN_ADJACENT_EDGE_M: f64 = 0.10;
-/// Seed 000 section 5.2: a landmark has no internal edge over 10 cm.
+/// The pipe-navigation paper section 5.2: a landmark has no internal edge over 10 cm.
 pub const SEED_MAX_INTERNAL_EDGE_M: f64 = 0.10;
-/// Seed 000 section 5.2: adjacent edges at least twice the internal ones.
+/// The pipe-navigation paper section 5.2: adjacent edges at least twice the internal ones.
 pub const SEED_MIN_EDGE_RATIO: f64 = 2.0;
-/// Seed 000 section 3.3: association gate in distance.
+/// The pipe-navigation paper section 3.3: association gate in distance.
 pub const SEED_GATE_DISTANCE_M: f64 = 0.10;
-/// Seed 000 section 3.3: association gate in angle.
+/// The pipe-navigation paper section 3.3: association gate in angle.
 pub const SEED_GATE_ANGLE_DEG: f64 = 23.0;
-/// Seed 000 section 3.3: tracks seen in fewer than 5 consecutive images are
+/// The pipe-navigation paper section 3.3: tracks seen in fewer than 5 consecutive images are
 /// outliers.
 pub const SEED_CONFIRM_FRAMES: usize = 5;
-/// Seed 000 section 3.3: landmarks may disappear from single images.
+/// The pipe-navigation paper section 3.3: landmarks may disappear from single images.
 pub const SEED_MAX_MISSED_FRAMES: usize = 1;
 
 /// What the robot knows of its pipe.
@@ -159,7 +159,7 @@ impl PipeConfig {
     }
 }
 
-/// Amplitude and range gates (seed 000 sections 3.1, 3.4, 5.1.2, 5.2).
+/// Amplitude and range gates (the pipe-navigation paper sections 3.1, 3.4, 5.1.2, 5.2).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct GatingConfig {
@@ -168,9 +168,9 @@ pub struct GatingConfig {
     /// the default 1e-5 suits the simulator's ideal profile (module docs).
     pub amplitude_per_count: f64,
     /// Points used for the fit must be brighter than this many counts
-    /// (seed 000 section 5.1.2: 3000).
+    /// (the pipe-navigation paper section 5.1.2: 3000).
     pub fit_min_amplitude_counts: f64,
-    /// Points used for the fit must have range below this (seed 000
+    /// Points used for the fit must have range below this (the pipe-navigation paper
     /// section 5.1.2: 1.5 m).
     pub fit_max_range_m: f64,
     /// Pixels darker than this many counts are discarded everywhere (seed
@@ -178,7 +178,7 @@ pub struct GatingConfig {
     pub min_amplitude_counts: f64,
     /// The fit uses every `fit_subsample`-th gated point in raster order,
     /// cutting the fit's point count by this factor; the deviation image
-    /// and the blobs keep every pixel. Seed 000 section 5.2 subsampled by
+    /// and the blobs keep every pixel. The pipe-navigation paper section 5.2 subsampled by
     /// 10 (it does not say how); 1 = no subsampling.
     pub fit_subsample: usize,
 }
@@ -206,7 +206,7 @@ impl GatingConfig {
     }
 }
 
-/// The range filters of seed 003 section II.C.
+/// The range filters of the grasping paper section II.C.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FilterConfig {
@@ -217,7 +217,7 @@ pub struct FilterConfig {
     pub jump_edges: bool,
     /// Half-angle phi of the line-up cone around a pixel's line of sight:
     /// a neighbour whose point lies within phi of that line marks the pixel
-    /// as a jump edge. Seed 003 gives no value; 5 degrees flags the flying
+    /// as a jump edge. The grasping paper gives no value; 5 degrees flags the flying
     /// pixels of a jump (their neighbours lie within about 1 degree of the
     /// line of sight) while a 0.40 m pipe wall, which the axis camera sees
     /// at 7.6 degrees or more up to 1.5 m, stays unflagged.
@@ -230,11 +230,11 @@ impl Default for FilterConfig {
     }
 }
 
-/// The pipe model fit (seed 000 section 3.1).
+/// The pipe model fit (the pipe-navigation paper section 3.1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FitConfig {
-    /// Outlier threshold `t` of the M-SAC cost, equation 2 (seed 000
+    /// Outlier threshold `t` of the M-SAC cost, equation 2 (the pipe-navigation paper
     /// section 5.1.2: ten cm).
     pub outlier_threshold_m: f64,
     /// Second-stage M-SAC threshold (m); 0 disables the stage. Not in the
@@ -254,7 +254,7 @@ pub struct FitConfig {
     /// first and the cylinder only where the cone is not used (its apex
     /// closer than `min_cone_apex_m`, or its fit failed), which is all the
     /// seed's model choice needs and halves the fitting time. On for the
-    /// cone-versus-cylinder cost comparison (seed 000 Figure 8), where
+    /// cone-versus-cylinder cost comparison (the pipe-navigation paper Figure 8), where
     /// `detections.json` then reports both on every frame.
     pub always_fit_both: bool,
     /// Coarse-to-fine fitting: the simplex first runs on every
@@ -273,7 +273,7 @@ pub struct FitConfig {
     /// mm), and the simplex expands if not.
     pub refine_step_m: f64,
     /// A cone whose apex lies closer than this ahead is replaced by the
-    /// cylinder fit (seed 000 section 5.2: 2 m).
+    /// cylinder fit (the pipe-navigation paper section 5.2: 2 m).
     pub min_cone_apex_m: f64,
     /// Fewest gated points a fit needs. Not in the seed: 100 points still
     /// over-determine five parameters twentyfold.
@@ -301,7 +301,7 @@ pub struct FitConfig {
     /// camera; a floor and a wall do not.
     pub min_theta_sectors: usize,
     /// Plausible radius range (of the cone at h = 1 m). Not in the seed:
-    /// seed 000's 0.20 m pipe measured 0.30 m; this admits 5 cm to 1 m.
+    /// the pipe-navigation paper's 0.20 m pipe measured 0.30 m; this admits 5 cm to 1 m.
     pub min_radius_m: f64,
     pub max_radius_m: f64,
     /// Largest angle between the fitted axis and the optical axis. Not in
@@ -334,30 +334,30 @@ impl Default for FitConfig {
     }
 }
 
-/// Deviation image, blobs and landmark classification (seed 000 sections
+/// Deviation image, blobs and landmark classification (the pipe-navigation paper sections
 /// 3.2, 5.2).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LandmarkConfig {
     /// Pixels whose measured h exceeds the model's by more than this are
-    /// landmark candidates (seed 000 section 5.2: 3 cm).
+    /// landmark candidates (the pipe-navigation paper section 5.2: 3 cm).
     pub deviation_threshold_m: f64,
-    /// Smallest blob kept (seed 000 section 3.2: 20 pixels).
+    /// Smallest blob kept (the pipe-navigation paper section 3.2: 20 pixels).
     pub min_blob_pixels: usize,
-    /// Smallest 3D area of a landmark (seed 000 section 5.2: 100 cm^2).
+    /// Smallest 3D area of a landmark (the pipe-navigation paper section 5.2: 100 cm^2).
     pub min_area_m2: f64,
-    /// A landmark has an adjacent edge larger than this (seed 000 section
+    /// A landmark has an adjacent edge larger than this (the pipe-navigation paper section
     /// 5.2: 10 cm).
     pub min_adjacent_edge_m: f64,
-    /// A landmark has no internal edge larger than this (seed 000 section
+    /// A landmark has no internal edge larger than this (the pipe-navigation paper section
     /// 5.2: 10 cm).
     pub max_internal_edge_m: f64,
-    /// Adjacent edges at least this many times the internal ones (seed 000
+    /// Adjacent edges at least this many times the internal ones (the pipe-navigation paper
     /// section 5.2: 2).
     pub min_edge_ratio: f64,
     /// The landmark's theta is the circular mean of the model-surface
     /// theta of its blob pixels whose h lies within this of the lowest
-    /// (its h stays that of the lowest pixel, seed 000 section 3.3). Not in
+    /// (its h stays that of the lowest pixel, the pipe-navigation paper section 3.3). Not in
     /// the seed, whose single lowest pixel gives 0 here. An opening's near
     /// edge is nearly flat in h around its lowest point, so which pixel of
     /// that edge comes out lowest jumps from frame to frame: on rendered
@@ -460,7 +460,7 @@ impl Default for LandmarkConfig {
     }
 }
 
-/// Landmark tracking (seed 000 section 3.3).
+/// Landmark tracking (the pipe-navigation paper section 3.3).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrackingConfig {

@@ -127,7 +127,7 @@ impl Pose {
     }
 }
 
-/// Kinds of landmark (seed 000 section 3.3: openings and bends).
+/// Kinds of landmark (the pipe-navigation paper section 3.3: openings and bends).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum LandmarkKind {
@@ -168,7 +168,7 @@ pub struct FrameTruth {
     pub run: String,
     pub landmarks: Vec<LandmarkTruth>,
     pub obstacles: Vec<ObstacleTruth>,
-    /// The current run's axis in the camera frame (seed 000 Figure 1), or
+    /// The current run's axis in the camera frame (the pipe-navigation paper Figure 1), or
     /// `None` where it does not cross the focal plane.
     pub pipe_axis: Option<PipeAxis>,
     /// The camera's true position along its route: arc length in metres

@@ -1,4 +1,4 @@
-//! Range-image filters of seed 003 section II.C.
+//! Range-image filters of the grasping paper section II.C.
 //!
 //! * [`median_of_least_span`] (stage 1): a value-and-criterion filter with
 //!   value V = median, criterion C = span (max - min) and selection S =
@@ -6,7 +6,7 @@
 //!   takes the median of the window, among the nine windows centred on the
 //!   pixels of its own neighbourhood `N_p`, whose span is least: it averages
 //!   over the most homogeneous neighbourhood and so sharpens jump edges that
-//!   the camera smoothed (seed 003 Fig. 2, left). Where several windows tie
+//!   the camera smoothed (the grasping paper Fig. 2, left). Where several windows tie
 //!   the one whose median differs least from the raw value wins (the second
 //!   of the seed's two ways to choose).
 //! * [`JumpEdgeFilter`] (stage 2), the scalable span filter: a pixel is a
@@ -70,7 +70,7 @@ fn median9(mut v: [f32; 9]) -> f32 {
     v[4]
 }
 
-/// The 3 x 3 median-of-least-span filter of seed 003 section II.C, stage 1.
+/// The 3 x 3 median-of-least-span filter of the grasping paper section II.C, stage 1.
 /// `out` receives the filtered image (same size as `range`); `span` and
 /// `median` are scratch buffers of the same size (reused across frames).
 /// Windows that leave the image or hold an invalid range are never
@@ -144,7 +144,7 @@ pub fn median_of_least_span(range: &[f32], width: usize, height: usize, out: &mu
 /// The 8 neighbour offsets (row, column).
 pub const NEIGHBOURS: [(isize, isize); 8] = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)];
 
-/// The scalable span (jump-edge) filter of seed 003 section II.C, stage 2,
+/// The scalable span (jump-edge) filter of the grasping paper section II.C, stage 2,
 /// with its per-pixel lookup tables for `r(p) = 1`.
 #[derive(Debug, Clone)]
 pub struct JumpEdgeFilter {
@@ -245,7 +245,7 @@ mod tests {
     #[test]
     fn least_span_sharpens_a_smoothed_step() {
         // Columns: 1 m plateau, a two-column smeared ramp, 2 m plateau (the
-        // signal of seed 003 Fig. 2). Every row is the same, so each column
+        // signal of the grasping paper Fig. 2). Every row is the same, so each column
         // is a 1-D case. Hand-computed: the ramp pixel 1.33 (col 4) has
         // windows centred on cols 3, 4, 5; col 3's window (1, 1, 1.33) has
         // span 0.33, the smallest, median 1 -> it snaps to 1. Col 5 (1.67)

@@ -1,4 +1,4 @@
-//! Robust fit of the pipe model to a point cloud (seed 000 section 3.1).
+//! Robust fit of the pipe model to a point cloud (the pipe-navigation paper section 3.1).
 //!
 //! The model is the seed's cylinder, five parameters `(x0, y0, x1, y1, r)`
 //! ([`PipeAxis`]: the axis crosses `z = 0` at `(x0, y0)` and `z = 1 m` at
@@ -168,7 +168,7 @@ const LANES: usize = 8;
 /// squares, for comparison).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Loss {
-    /// Seed 000 equation 2 with threshold `t` (metres).
+    /// The pipe-navigation paper equation 2 with threshold `t` (metres).
     Msac { t: f64 },
     /// Plain least squares: what M-SAC is measured against.
     LeastSquares,

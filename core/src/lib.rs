@@ -11,12 +11,12 @@
 //! * [`fsutil`]: atomic file writes (temporary name, then rename).
 //! * [`config`]: every navigation threshold, seed values as defaults, TOML.
 //! * [`filters`]: median-of-least-span smoothing and the scalable-span
-//!   jump-edge filter (seed 003 section II.C).
-//! * [`fit`]: M-SAC cylinder/cone fit by Nelder-Mead (seed 000 section 3.1).
+//!   jump-edge filter (the grasping paper section II.C).
+//! * [`fit`]: M-SAC cylinder/cone fit by Nelder-Mead (the pipe-navigation paper section 3.1).
 //! * [`nav`]: deviation image, blobs, landmarks and the per-frame
 //!   [`nav::Navigator`]; [`nav::navigate`], [`nav::navigate_dataset`] and
 //!   [`nav::write_run`].
-//! * [`track`]: landmark tracking and approach speed (seed 000 section 3.3).
+//! * [`track`]: landmark tracking and approach speed (the pipe-navigation paper section 3.3).
 //! * [`mesa`]: reader for MESA SwissRanger text exports.
 //! * [`recording`]: a folder of frames of either kind (dataset or MESA
 //!   exports) as one [`recording::FrameSource`] the navigator runs on.

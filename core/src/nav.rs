@@ -1,10 +1,10 @@
-//! The per-frame navigation pipeline of seed 000 section 3 and its run over
+//! The per-frame navigation pipeline of the pipe-navigation paper section 3 and its run over
 //! a dataset.
 //!
 //! For each frame ([`Navigator::process`]):
 //!
 //! 1. Range smoothing (median of least span) and jump-edge flags (scalable
-//!    span), seed 003 section II.C ([`crate::filters`]).
+//!    span), the grasping paper section II.C ([`crate::filters`]).
 //! 2. Gating: a pixel is valid with a finite positive range and amplitude at
 //!    least `min_amplitude`; the fit takes valid, unflagged pixels brighter
 //!    than `fit_min_amplitude` and nearer than `fit_max_range_m`, every
@@ -13,12 +13,12 @@
 //!    warm-started from the previous frame's fits, cold-started on the
 //!    camera axis otherwise (and retried cold when a warm start fails).
 //!    The cone is used unless its apex lies closer than `min_cone_apex_m`
-//!    (seed 000 section 5.2) or it failed; the cone is fitted first and the
+//!    (the pipe-navigation paper section 5.2) or it failed; the cone is fitted first and the
 //!    cylinder only then (or on every frame with `fit.always_fit_both`). A
 //!    frame where neither model passes is reported as a fit failure, with
 //!    no landmarks. Each fit runs coarse-to-fine: the simplex on every
 //!    `fit.coarse_subsample`-th point, then refined on all of them.
-//! 4. Deviation image (seed 000 Figure 2): for every valid pixel, its ray
+//! 4. Deviation image (the pipe-navigation paper Figure 2): for every valid pixel, its ray
 //!    meets the model at `A` (range `t_A`) and the measurement is `C` (range
 //!    `t_C`); the deviation is `h_C - h_A = (t_C - t_A) (ray . axis)`. An
 //!    opening lets the ray run on behind the wall, so openings deviate
@@ -30,7 +30,7 @@
 //! 5. Pixels deviating by more than `deviation_threshold_m`, or `noise_k`
 //!    sigma of the wall's noise where that is more, form 8-connected
 //!    blobs; blobs of `min_blob_pixels` or more are classified by 3D area,
-//!    adjacent and internal edges (seed 000 sections 3.2 and 5.2, see
+//!    adjacent and internal edges (the pipe-navigation paper sections 3.2 and 5.2, see
 //!    [`BlobFeatures`]; the internal edge is a quantile,
 //!    `internal_edge_quantile`). Every kept blob is reported as a
 //!    [`Candidate`] with the rule that rejected it.
@@ -78,7 +78,7 @@ pub struct ModelReport {
     pub steepness: f64,
     /// Apex distance ahead of a narrowing cone (m), else `None`.
     pub apex_m: Option<f64>,
-    /// M-SAC cost `R` of seed 000 equation 2 (m^2) over `points`, with
+    /// M-SAC cost `R` of the pipe-navigation paper equation 2 (m^2) over `points`, with
     /// threshold `threshold_m`.
     pub cost: f64,
     pub threshold_m: f64,
@@ -134,7 +134,7 @@ pub struct Landmark {
     pub track_id: usize,
 }
 
-/// Features of one blob (seed 000 sections 3.2, 5.2). Edges are 3D
+/// Features of one blob (the pipe-navigation paper sections 3.2, 5.2). Edges are 3D
 /// distances between the measured points of 8-neighbouring pixels:
 /// internal between two unflagged blob pixels, adjacent between a blob
 /// pixel and a valid pixel outside the blob. Jump-edge pixels may belong to

@@ -1,4 +1,4 @@
-//! The pipe frame of seed 000 (section 3.1, Figure 1).
+//! The pipe frame of the pipe-navigation paper (section 3.1, Figure 1).
 //!
 //! A pipe (cylinder) is parameterised by the points `(x0, y0)` where its axis
 //! crosses the camera's focal plane `z = 0` and `(x1, y1)` where it crosses

@@ -1,4 +1,4 @@
-//! Landmark tracking and approach speed (seed 000 section 3.3).
+//! Landmark tracking and approach speed (the pipe-navigation paper section 3.3).
 //!
 //! Each detection of a frame is associated with the nearest live track in
 //! `(h, theta)`, provided its difference from the track's predicted

@@ -1,4 +1,4 @@
-//! Seeded property tests of the pipe model fit (seed 000 section 3.1):
+//! Seeded property tests of the pipe model fit (the pipe-navigation paper section 3.1):
 //! random axes, radii, noise and up to 30 % gross outliers.
 
 use glam::DVec3;
@@ -22,7 +22,7 @@ fn gauss(rng: &mut impl Rng) -> f64 {
 /// least 15 cm inside the wall, where the pipe leaves room), the others
 /// 25-80 cm outside it (a branch's
 /// interior, multipath ghosts). Both lie beyond the M-SAC threshold t =
-/// 10 cm; outliers just beyond t would be a different problem (seed 000
+/// 10 cm; outliers just beyond t would be a different problem (the pipe-navigation paper
 /// sets t to reject gross outliers, section 3.1).
 fn synthetic_points(rng: &mut impl Rng, model: &PipeModel, sigma: f64, outliers: f64) -> FitPoints {
     let cam = CameraModel::centred(176, 144, 8e-3, 40e-6);
@@ -57,7 +57,7 @@ fn synthetic_points(rng: &mut impl Rng, model: &PipeModel, sigma: f64, outliers:
 
 fn random_axis(rng: &mut impl Rng, r: f64) -> PipeAxis {
     // Camera within 6 cm of the axis, axis tilted up to about 6 degrees:
-    // a robot in a pipe looking along it (seed 000 section 3.1).
+    // a robot in a pipe looking along it (the pipe-navigation paper section 3.1).
     let x0 = rng.random_range(-0.06..0.06);
     let y0 = rng.random_range(-0.06..0.06);
     PipeAxis { x0, y0, x1: x0 + rng.random_range(-0.07..0.07), y1: y0 + rng.random_range(-0.07..0.07), r }

@@ -72,7 +72,7 @@ pub const FORMAT: &str = "tofpipe-scene";
 /// Schema version this build reads.
 pub const VERSION: u32 = 1;
 
-/// Default inner diameter: the 40 cm sewer pipe of seed 000 section 4.
+/// Default inner diameter: the 40 cm sewer pipe of the pipe-navigation paper section 4.
 pub const DEFAULT_DIAMETER_M: f64 = 0.40;
 /// Default wall albedo.
 pub const DEFAULT_ALBEDO: f64 = 0.5;

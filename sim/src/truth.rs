@@ -1,6 +1,6 @@
 //! Per-frame truth: the landmarks ahead in the current pipe run, the
 //! obstacles ahead, and the run's axis as the five cylinder parameters of
-//! seed 000 (Figure 1).
+//! the pipe-navigation paper (Figure 1).
 //!
 //! Distances are along-axis `h` from the camera's focal plane: the origin is
 //! where the run's axis crosses the focal plane (the plane through the

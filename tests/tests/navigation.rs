@@ -377,7 +377,7 @@ fn navigate_output_has_the_issues_shape() {
     }
 }
 
-/// Seed 000 Figure 8: on the camera's own frames the cone fits the pipe far
+/// The pipe-navigation paper Figure 8: on the camera's own frames the cone fits the pipe far
 /// better than the cylinder, while on exact geometry its extra parameter
 /// buys nothing. Measured as the relative drop of the M-SAC cost from the
 /// cylinder to the cone on `straight.toml`, 4 noise draws of sr3000 against
@@ -421,7 +421,7 @@ fn cone_is_steeper_and_cheaper_on_sr3000_frames_than_on_ideal_frames() {
     // (narrowing with range), and it lowers the cost on every draw where on
     // ideal frames it lowers nothing. The drop is small (a few tenths of a
     // percent, the range noise dominating the cost) because the simulated
-    // cone is weak with the profile's assumed PSF weights; seed 000 saw a
+    // cone is weak with the profile's assumed PSF weights; the pipe-navigation paper saw a
     // clear gain on the real camera (README, "Navigation library").
     assert!(sr.iter().all(|&(g, k)| g > 1e-3 && k < -1e-3), "{sr:?}");
 }

@@ -1,4 +1,4 @@
-//! The SR3000 profile against seed 000's observation (section 5.1, Figures 7
+//! The SR3000 profile against the pipe-navigation paper's observation (section 5.1, Figures 7
 //! and 9): the straight pipe in front of a junction comes out cone-shaped,
 //! its apparent radius changing with distance, where the ideal camera sees
 //! a cylinder. With the profile's assumed PSF weights the cone is weak (the
@@ -53,7 +53,7 @@ fn sr3000_pipe_is_a_cone_where_ideal_sees_a_cylinder() {
     assert!((a0 - 0.2).abs() < 1e-5 && b0.abs() < 1e-5, "ideal a {a0} b {b0}");
     // sr3000 without its random noise (every other defect on), so that the
     // shape is not blurred: multipath lengthens the ranges, so the pipe
-    // looks wider than it is (seed 000 measured its 40 cm pipe as about
+    // looks wider than it is (the pipe-navigation paper measured its 40 cm pipe as about
     // 60 cm), and the apparent radius falls with distance: the pipe narrows
     // with range, a cone with its apex ahead. The slope bound, 2 mm per
     // metre, is 200 times the ideal camera's numerical slope (1e-5).

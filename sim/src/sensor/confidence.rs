@@ -4,7 +4,7 @@
 //! Flags (bits of [`SensorOutput::flags`](super::SensorOutput)):
 //! [`SATURATED`] (a tap reached the full well or the top ADC code: the
 //! taps no longer follow the correlation, phase and amplitude are wrong),
-//! [`DARK`] (amplitude below `min_amplitude_counts`: seed 000 section 4
+//! [`DARK`] (amplitude below `min_amplitude_counts`: the pipe-navigation paper section 4
 //! finds that "very dark pixels in the TOF camera gives erroneous ranges"
 //! and ignores amplitudes below 500), [`NO_SIGNAL`] (amplitude exactly 0).
 //!

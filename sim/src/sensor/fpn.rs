@@ -1,5 +1,5 @@
 //! Fixed-pattern errors: per-pixel range offsets and response gains that
-//! are the same in every frame of one camera (seed 003 section II.B, stage
+//! are the same in every frame of one camera (the grasping paper section II.B, stage
 //! 2: "a wall may appear vaulted"; a per-pixel offset and multiplier table
 //! corrects it).
 //!

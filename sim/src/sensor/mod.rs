@@ -11,7 +11,7 @@
 //!
 //! 1. [`vignetting`]: emitter radiation pattern (own light) and, after
 //!    [`radiometry`]'s ambient light is added, lens fall-off;
-//! 2. [`psf`]: scattering in the lens and sensor (seed 000 eq. 1);
+//! 2. [`psf`]: scattering in the lens and sensor (the pipe-navigation paper eq. 1);
 //! 3. [`fpn`]: per-pixel response gain and range offset;
 //! 4. [`radiometry`]: light to electrons, the tap offset `B` and amplitude `A`;
 //! 5. [`taps`]: the four correlation samples, with the harmonics that cause

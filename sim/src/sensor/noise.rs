@@ -1,5 +1,5 @@
 //! Temporal noise, full-well saturation and the ADC, all per tap in
-//! electrons (seed 003 section II.A: "noise (thermal, electronic, photon
+//! electrons (the grasping paper section II.A: "noise (thermal, electronic, photon
 //! shot)"; its equation 1 is the resulting range noise law).
 //!
 //! Per tap `k` with mean `mu_k` electrons ([`super::taps`]):
@@ -23,7 +23,7 @@
 //! ```
 //!
 //! with `A` the demodulated amplitude and `B` the offset of one tap, in
-//! electrons, and `d_max = c / (2 f)`. Seed 003 eq. 1 (Lange's law) has
+//! electrons, and `d_max = c / (2 f)`. The grasping paper eq. 1 (Lange's law) has
 //! the constant `pi / 2` larger: it holds as written when its `A` is the
 //! modulation amplitude of the light collected in a tap window, which a
 //! 50 % duty sampling window turns into the tap amplitude `(2 / pi) A`.

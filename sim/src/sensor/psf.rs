@@ -1,8 +1,8 @@
 //! PSF scattering: range smearing by light scattered inside the lens and
-//! sensor (seed 000 section 2, eq. 1, and the Kavli et al. model it cites).
+//! sensor (the pipe-navigation paper section 2, eq. 1, and the Kavli et al. model it cites).
 //!
 //! Each pixel's measured signal is its own signal plus the scattered signal,
-//! added as complex phasors (seed 000 eq. 1): `c_m = c_d + c_psf`. A dim
+//! added as complex phasors (the pipe-navigation paper eq. 1): `c_m = c_d + c_psf`. A dim
 //! pixel next to a bright near object receives a scattered phasor of
 //! comparable size but nearer phase, so it reads too close.
 //!

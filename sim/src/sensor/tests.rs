@@ -110,7 +110,7 @@ fn range_sigma(cfg: &SensorConfig, l: &LightImage, frames: u64, f: f64, seed: u6
 fn range_noise_follows_the_derived_noise_law_over_two_decades() {
     // Tap model (noise.rs): A = demodulated amplitude, B = tap offset, in
     // electrons. Derived law sigma_d = c/(4 pi f) sqrt(B + s^2)/(sqrt(2) A),
-    // which is seed 003 eq. 1 times 2/pi. Radiometry 1 e- per unit, so the
+    // which is the grasping paper eq. 1 times 2/pi. Radiometry 1 e- per unit, so the
     // light image holds electrons directly: |C| = A / m, DC = B.
     //
     // Tolerance 10 % (the issue's). Statistics: 2000 frames give the
@@ -149,7 +149,7 @@ fn range_noise_follows_the_derived_noise_law_over_two_decades() {
         let derived = C / (4.0 * PI * F20) * (b + s2).sqrt() / (2f64.sqrt() * a);
         let ratio = sigma / derived;
         assert!((ratio - 1.0).abs() < 0.10, "case {i} A={a} B={b}: sigma {sigma} vs derived {derived}");
-        // Seed 003 eq. 1 with the tap amplitude is pi/2 too large; with
+        // The grasping paper eq. 1 with the tap amplitude is pi/2 too large; with
         // the light's modulation amplitude in a 50 % duty window,
         // A_light = (pi/2) A, it is the derived law.
         let lange_tap = dmax / 8f64.sqrt() * (b + s2).sqrt() / (2.0 * a);
@@ -556,7 +556,7 @@ fn builtin_profiles_load_and_every_defect_is_on() {
 
 #[test]
 fn sr3000_reads_realistic_counts_and_noise() {
-    // Seed 003 V.A: about 8 mm range noise at 1.5 m; seed 000 keeps pixels
+    // The grasping paper V.A: about 8 mm range noise at 1.5 m; the pipe-navigation paper keeps pixels
     // of amplitude above 500 counts. A white wall at 1.5 m on the axis:
     // predicted sigma from the profile's numbers must be 8 mm within 10 %
     // (read noise adds 3 %), and its amplitude must be well above 500.
