@@ -290,7 +290,7 @@ fn wiggling_is_periodic_in_c_over_8f_with_the_derived_amplitude() {
 }
 
 /// The PSF kernel written out from its documented formulas, independent of
-/// psf.rs: weight_l(q) K_l(p - q).
+/// psf/: weight_l(q) K_l(p - q).
 fn kernel_direct(cfg: &Psf, rho2_q: f64, dx: i64, dy: i64) -> f64 {
     let s = cfg.core.width_px;
     let g1 = |n: i64| (-((n * n) as f64) / (2.0 * s * s)).exp();
