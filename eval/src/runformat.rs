@@ -236,54 +236,43 @@ impl RunData {
                 ),
             ));
         }
-        let (p, v) = next("detections.json").ok_or_else(|| EvalError::run(dir, "no detections.json"))?;
-        let detections: Vec<RunFrame> = typed(&p, v)?;
-        check_frames(&p, ds, detections.iter().map(|d| d.index), true)?;
-        let (p, v) = next("tracks.json").ok_or_else(|| EvalError::run(dir, "no tracks.json"))?;
-        let tracks: Vec<RunTrack> = typed(&p, v)?;
-        check_track_frames(&p, ds, &tracks)?;
-        let obstacles: Option<Vec<RunObstacleFrame>> = match next("obstacles.json") {
-            Some((p, v)) => {
-                let o: Vec<RunObstacleFrame> = typed(&p, v)?;
-                check_frames(&p, ds, o.iter().map(|f| f.index), true)?;
-                Some(o)
-            }
-            None => None,
+        let detections: Vec<RunFrame> = match next("detections.json") {
+            Some((p, v)) => per_frame(&p, v, ds, |d: &RunFrame| d.index)?,
+            None => return Err(EvalError::run(dir, "no detections.json")),
         };
-        let obstacle_tracks: Option<Vec<RunTrack>> = match next("obstacle_tracks.json") {
-            Some((p, v)) => {
-                let t: Vec<RunTrack> = typed(&p, v)?;
-                check_track_frames(&p, ds, &t)?;
-                Some(t)
-            }
-            None => None,
+        let tracks = match next("tracks.json") {
+            Some((p, v)) => tracks_of(&p, v, ds)?,
+            None => return Err(EvalError::run(dir, "no tracks.json")),
         };
-        let paths: Option<Vec<RunPath>> = match next("paths.json") {
-            Some((p, v)) => {
-                let t: Vec<RunPath> = typed(&p, v)?;
-                check_frames(&p, ds, t.iter().map(|f| f.index), true)?;
-                Some(t)
-            }
-            None => None,
-        };
-        let localisation: Option<Vec<RunLocalisation>> = match next("localisation.json") {
-            Some((p, v)) => {
-                let t: Vec<RunLocalisation> = typed(&p, v)?;
-                check_frames(&p, ds, t.iter().map(|f| f.index), true)?;
-                Some(t)
-            }
-            None => None,
-        };
+        let obstacles = next("obstacles.json").map(|(p, v)| per_frame(&p, v, ds, |f: &RunObstacleFrame| f.index)).transpose()?;
+        let obstacle_tracks = next("obstacle_tracks.json").map(|(p, v)| tracks_of(&p, v, ds)).transpose()?;
+        let paths = next("paths.json").map(|(p, v)| per_frame(&p, v, ds, |f: &RunPath| f.index)).transpose()?;
+        let localisation = next("localisation.json").map(|(p, v)| per_frame(&p, v, ds, |f: &RunLocalisation| f.index)).transpose()?;
         Ok(RunData { dir: dir.to_path_buf(), manifest, detections, tracks, obstacles, obstacle_tracks, paths, localisation })
     }
 }
 
-/// The indices of a per-frame file against the dataset's: with `all`, the
-/// same frames in the same order.
-fn check_frames(path: &Path, ds: &Dataset, indices: impl Iterator<Item = usize>, all: bool) -> Result<()> {
+/// A per-frame file read as `T`, its frames (`index`) checked against the
+/// dataset's.
+fn per_frame<T: serde::de::DeserializeOwned>(path: &Path, v: serde_json::Value, ds: &Dataset, index: fn(&T) -> usize) -> Result<Vec<T>> {
+    let frames: Vec<T> = typed(path, v)?;
+    check_frames(path, ds, frames.iter().map(index))?;
+    Ok(frames)
+}
+
+/// A track file read, its points checked against the dataset's frames.
+fn tracks_of(path: &Path, v: serde_json::Value, ds: &Dataset) -> Result<Vec<RunTrack>> {
+    let tracks: Vec<RunTrack> = typed(path, v)?;
+    check_track_frames(path, ds, &tracks)?;
+    Ok(tracks)
+}
+
+/// The indices of a per-frame file against the dataset's: the same frames
+/// in the same order.
+fn check_frames(path: &Path, ds: &Dataset, indices: impl Iterator<Item = usize>) -> Result<()> {
     let got: Vec<usize> = indices.collect();
     let want: Vec<usize> = ds.meta.frames.iter().map(|f| f.index).collect();
-    if all && got.len() != want.len() {
+    if got.len() != want.len() {
         return Err(EvalError::run(
             path,
             format!("{} frames, the dataset {} has {}: one entry per dataset frame, in order", got.len(), ds.dir.display(), want.len()),
