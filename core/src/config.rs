@@ -50,6 +50,9 @@
 //! | `landmarks`  | `trend_bin_m`               | 0.10    | (0.001, 10]  | m           | this crate |
 //! | `landmarks`  | `noise_k`                   | 3       | [0, 100]     | sigma       | this crate (see field); 0: paper |
 //! | `landmarks`  | `internal_edge_quantile`    | 0.9     | (0, 1]       |             | this crate (see field); 1: paper |
+//! | `landmarks`  | `area_on`                   | `wall`  | `measured`, `wall` |       | this crate (see [`AreaOn`]); `measured`: paper |
+//! | `landmarks`  | `min_wall_area_m2`          | 0.01    | [0, 100]     | m^2         | the paper's 100 cm^2, on the wall (see field) |
+//! | `landmarks`  | `max_distance_m`            | 1.6     | [0, 1000]    | m           | this crate (see field); 0: paper |
 //! | `tracking`   | `gate_distance_m`           | 0.10    | (0, 100]     | m           | the pipe-navigation paper section 3.3 |
 //! | `tracking`   | `gate_angle_deg`            | 23      | (0, 180]     | degrees     | the pipe-navigation paper section 3.3 |
 //! | `tracking`   | `confirm_frames`            | 5       | [1, 1e6]     | frames      | the pipe-navigation paper section 3.3 |
@@ -406,6 +409,52 @@ pub struct LandmarkConfig {
     /// near edge of a branch as wide as the pipe rises by R (1 - cos 30)
     /// = 2.7 cm, which the parabola follows to 0.6 mm.
     pub edge_window_deg: f64,
+    /// Which area the area rule judges: `wall` (default, not in the
+    /// paper) against `min_wall_area_m2`, `measured` against
+    /// `min_area_m2`; see [`AreaOn`].
+    pub area_on: AreaOn,
+    /// Smallest area a landmark's blob covers on the fitted wall (m^2),
+    /// with `area_on = "wall"`: by default the paper's 100 cm^2, applied
+    /// to the hole rather than to the surface behind it. Through the SR3000
+    /// model an opening 1.3-1.5 m ahead covers 110-230 cm^2 of the wall;
+    /// 300 cm^2 (the hole of a branch of half the pipe's diameter) lost it
+    /// again in 6 of 27 frames. The cost of 100 cm^2: blobs of 100-160
+    /// cm^2 in the shadow of a box obstacle pass too (0.11 false
+    /// landmarks per frame on `obstacle_box.toml`, none before).
+    pub min_wall_area_m2: f64,
+    /// A blob whose distance lies beyond this is no landmark (m; 0: no
+    /// limit, the paper). Not in the paper. The fit takes points out to
+    /// `gating.fit_max_range_m` (1.5 m), so beyond it the model is
+    /// extrapolated: through the SR3000 model, blobs at 1.6-2.5 m that
+    /// `area_on = "wall"` lets through came out 10-25 cm short, and the
+    /// track they started broke when its opening came into the fit's range.
+    /// The default, 1.6 m, is that range plus one tracking gate.
+    pub max_distance_m: f64,
+}
+
+/// The 3D area of a blob that the area rule (`min_area_m2`) judges.
+///
+/// Through the SR3000 model, a T junction's opening 1.3-1.5 m ahead was a
+/// blob of 100-130 pixels with a measured area of 55-90 cm^2 and lost to
+/// the 100 cm^2 rule in 5 of 27 frames, on one side only: the pixels that
+/// look deep into the branch pass the 500-count amplitude gate no more, and
+/// those that stay see the branch's own walls nearly face on, so their
+/// measured surface is small. The hole they look through is the same size
+/// in every frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AreaOn {
+    /// The surface of the blob's measured points: the sum over its pixels
+    /// of the cross product of the 3D steps to their neighbours (the
+    /// paper's "3D area", read literally).
+    Measured,
+    /// The area the blob covers on the fitted pipe wall (judged against
+    /// `min_wall_area_m2`): each pixel's
+    /// footprint where its ray meets the model, `t^2 omega / cos i`
+    /// (omega the pixel's solid angle, i the incidence on the model
+    /// surface, `cos i` floored at 0.05). An opening's size in the wall,
+    /// whatever lies behind it and however dark it is.
+    Wall,
 }
 
 /// Where a landmark's distance comes from. An opening's near edge lies
@@ -456,6 +505,9 @@ impl Default for LandmarkConfig {
             trend_bin_m: 0.10,
             noise_k: 3.0,
             internal_edge_quantile: 0.9,
+            area_on: AreaOn::Wall,
+            min_wall_area_m2: SEED_MIN_AREA_M2,
+            max_distance_m: 1.6,
         }
     }
 }
@@ -621,6 +673,8 @@ impl NavConfig {
             (Limit::above("landmarks.trend_bin_m", 0.001, 10.0, "m"), l.trend_bin_m),
             (Limit::new("landmarks.noise_k", 0.0, 100.0, "sigma"), l.noise_k),
             (Limit::above("landmarks.internal_edge_quantile", 0.0, 1.0, "(a quantile)"), l.internal_edge_quantile),
+            (Limit::new("landmarks.max_distance_m", 0.0, 1000.0, "m (0: no limit)"), l.max_distance_m),
+            (Limit::new("landmarks.min_wall_area_m2", 0.0, 100.0, "m^2"), l.min_wall_area_m2),
             (Limit::new("pipe.nominal_diameter_m", 0.0, 100.0, "m (0: unknown)"), self.pipe.nominal_diameter_m),
             (Limit::above("tracking.gate_distance_m", 0.0, 100.0, "m"), t.gate_distance_m),
             (Limit::above("tracking.gate_angle_deg", 0.0, 180.0, "degrees"), t.gate_angle_deg),

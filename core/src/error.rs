@@ -61,6 +61,10 @@ pub enum CoreError {
         #[source]
         source: Box<CoreError>,
     },
+    /// Measured data stored as NumPy arrays with a sidecar TOML
+    /// ([`crate::measured`]); the error names its file.
+    #[error(transparent)]
+    Measured(#[from] crate::measured::MeasuredError),
 }
 
 fn located(path: &Path, line: Option<usize>, field: &str, message: &str) -> String {
@@ -99,6 +103,7 @@ impl CoreError {
             | CoreError::FrameChannel { path, .. }
             | CoreError::NotFound { path, .. }
             | CoreError::InFile { path, .. } => Some(path),
+            CoreError::Measured(e) => Some(e.path()),
             CoreError::MissingChannel(_) | CoreError::SizeMismatch { .. } | CoreError::Camera(_) => None,
         }
     }

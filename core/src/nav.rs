@@ -51,7 +51,7 @@
 //! folder of MESA exports ([`crate::recording::Recording`]).
 
 use crate::camera::CameraModel;
-use crate::config::{EdgeEstimate, NavConfig};
+use crate::config::{AreaOn, EdgeEstimate, NavConfig};
 use crate::dataset::Dataset;
 use crate::error::{CoreError, Result};
 use crate::filters::{JumpEdgeFilter, NEIGHBOURS, median_of_least_span, valid_range};
@@ -156,7 +156,8 @@ pub struct BlobFeatures {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Rule {
-    /// 3D area not above `landmarks.min_area_m2`.
+    /// Area not above `landmarks.min_wall_area_m2` (or `min_area_m2` for
+    /// the measured area, `landmarks.area_on`).
     Area,
     /// Largest adjacent edge not above `landmarks.min_adjacent_edge_m`.
     AdjacentEdge,
@@ -164,6 +165,8 @@ pub enum Rule {
     InternalEdge,
     /// Adjacent edge below `landmarks.min_edge_ratio` times the internal.
     EdgeRatio,
+    /// Distance beyond `landmarks.max_distance_m` (not in the paper).
+    Distance,
 }
 
 /// A blob kept by the size threshold, landmark or not, as written to
@@ -254,6 +257,32 @@ fn smooth_trend(stats: &[Option<(f32, f32)>], bin: f64) -> Option<Vec<(f32, f32)
 
 /// Least-squares quadratic `c0 + c1 h + c2 h^2` through `pts`; `None` when
 /// singular.
+/// Floor of the incidence cosine in [`Navigator::wall_footprint`]: a ray
+/// that grazes the model (beyond 4 m in a 0.20 m pipe) counts as meeting it
+/// at 87 degrees.
+const MIN_FOOTPRINT_COS: f64 = 0.05;
+
+/// Solid angle of each pixel (sr): the cross product of the half-steps to
+/// the neighbouring rays along the row and the column (a one-sided step at
+/// the border).
+fn pixel_solid_angles(rays: &[DVec3], width: usize, height: usize) -> Vec<f64> {
+    let step = |a: usize, b: usize, k: f64| (rays[a] - rays[b]) * k;
+    (0..width * height)
+        .map(|i| {
+            let (row, col) = (i / width, i % width);
+            let along = |lo: usize, hi: usize, stride: usize, at: usize, n: usize| match (at > 0, at + 1 < n) {
+                (true, true) => step(hi, lo, 0.5),
+                (false, true) => step(i + stride, i, 1.0),
+                (true, false) => step(i, i - stride, 1.0),
+                (false, false) => DVec3::ZERO,
+            };
+            let dc = along(i.wrapping_sub(1), i + 1, 1, col, width);
+            let dr = along(i.wrapping_sub(width), i + width, width, row, height);
+            dc.cross(dr).length()
+        })
+        .collect()
+}
+
 fn polyfit2(pts: &[(f64, f64)]) -> Option<[f64; 3]> {
     // Centre h for conditioning, then shift the polynomial back.
     let hm = pts.iter().map(|p| p.0).sum::<f64>() / pts.len() as f64;
@@ -385,6 +414,9 @@ pub struct Navigator {
     width: usize,
     height: usize,
     rays: Vec<DVec3>,
+    /// Each pixel's solid angle (sr), from the steps to its neighbours'
+    /// rays (one-sided at the image border).
+    solid_angle: Vec<f64>,
     jump: Option<JumpEdgeFilter>,
     warm_cylinder: Option<PipeModel>,
     warm_cone: Option<PipeModel>,
@@ -436,7 +468,9 @@ impl Navigator {
         let jump = cfg.filters.jump_edges.then(|| JumpEdgeFilter::new(&rays, width, height, cfg.filters.jump_edge_angle_deg.to_radians()));
         let n = width * height;
         let obstacle_nav = crate::path::ObstacleNavigator::new(&rays, width, height, &cfg);
+        let solid_angle = pixel_solid_angles(&rays, width, height);
         Ok(Navigator {
+            solid_angle,
             settings: FitSettings::from_config(&cfg.fit),
             tracker: Tracker::new(cfg.tracking.clone()),
             cfg,
@@ -830,8 +864,14 @@ impl Navigator {
                 continue;
             }
             kept += 1;
-            let feats = self.blob_features(label);
+            let feats = self.blob_features(model, label);
             let Some(pos) = self.blob_position(model, label) else { continue };
+            let max_d = self.cfg.landmarks.max_distance_m;
+            let feats = if feats.is_landmark && max_d > 0.0 && pos.distance > max_d {
+                BlobFeatures { is_landmark: false, rejected_by: Some(Rule::Distance), ..feats }
+            } else {
+                feats
+            };
             candidates.push(Candidate {
                 pixels: feats.pixels,
                 area_m2: feats.area_m2,
@@ -969,7 +1009,7 @@ impl Navigator {
     }
 
     /// Area and edges of the blob in `self.blob_pixels` (label `label`).
-    fn blob_features(&self, label: u32) -> BlobFeatures {
+    fn blob_features(&self, model: &PipeModel, label: u32) -> BlobFeatures {
         let (w, h) = (self.width, self.height);
         let lc = &self.cfg.landmarks;
         let in_blob = |j: usize| self.labels[j] == label;
@@ -1022,6 +1062,9 @@ impl Navigator {
                 (None, None) => ray_step(cr, cl) * ray_step(rd, ru),
             };
         }
+        if lc.area_on == AreaOn::Wall {
+            area = self.blob_pixels.iter().map(|&i| self.wall_footprint(model, i)).sum();
+        }
         // Each internal edge was seen from both of its pixels.
         let internal = if internals.is_empty() {
             0.0
@@ -1031,7 +1074,8 @@ impl Navigator {
             let (_, v, _) = internals.select_nth_unstable_by(q, |a, b| a.total_cmp(b));
             *v
         };
-        let rejected_by = if area <= lc.min_area_m2 {
+        let min_area = if lc.area_on == AreaOn::Wall { lc.min_wall_area_m2 } else { lc.min_area_m2 };
+        let rejected_by = if area <= min_area {
             Some(Rule::Area)
         } else if adjacent <= lc.min_adjacent_edge_m {
             Some(Rule::AdjacentEdge)
@@ -1050,6 +1094,20 @@ impl Navigator {
             is_landmark: rejected_by.is_none(),
             rejected_by,
         }
+    }
+
+    /// Area of pixel `i`'s footprint on the model surface (m^2), 0 where
+    /// its ray misses the model (see [`AreaOn::Wall`]).
+    fn wall_footprint(&self, model: &PipeModel, i: usize) -> f64 {
+        let d = self.rays[i];
+        let Some(t) = model.ray_intersection(d) else { return 0.0 };
+        let u = model.axis.direction();
+        let q = d * t - model.axis.origin();
+        let radial = (q - u * q.dot(u)).normalize_or_zero();
+        // Gradient of r - (r0 + k h): the outward normal of the cone.
+        let normal = (radial - u * model.steepness).normalize_or_zero();
+        let cos_i = normal.dot(d).abs().max(MIN_FOOTPRINT_COS);
+        t * t * self.solid_angle[i] / cos_i
     }
 
     fn debug_frame(&self, landmark_blobs: &[u32]) -> Frame {
@@ -1244,5 +1302,54 @@ mod trend_tests {
         assert_eq!(median_in_place(&mut [3.0, 1.0, 2.0]), 2.0);
         assert_eq!(median_in_place(&mut [4.0, 1.0, 3.0, 2.0]), 3.0);
         assert_eq!(median_in_place(&mut []), 0.0);
+    }
+}
+
+#[cfg(test)]
+mod area_tests {
+    use super::*;
+    use crate::camera::CameraModel;
+
+    /// The footprints of the pixels that see a band of a cylinder add up
+    /// to the band's area: h in [1.0, 1.2] m of a 0.20 m pipe on the
+    /// optical axis lies wholly in the SR3000's field of view (its ring is
+    /// 11.3 degrees off axis, the half-fields are 23.8 and 19.8 degrees),
+    /// so the sum must be 2 pi R dh = 0.2513 m^2. Pixels are counted whole
+    /// at the band's two edges; a pixel's footprint along h there is
+    /// h^2 / R times its 5 mrad, 2.5-3.6 cm, and the edge pixels fall in or
+    /// out at random along the ring, so the sum is within a few per cent:
+    /// 3 % is asserted.
+    #[test]
+    fn wall_footprints_add_up_to_the_area_of_a_band_of_the_pipe() {
+        let camera = CameraModel::centred(176, 144, 0.008, 40e-6);
+        let nav = Navigator::new(&camera, NavConfig::default()).expect("valid camera");
+        let model = PipeModel::on_camera_axis(0.20);
+        let (lo, hi) = (1.0, 1.2);
+        let area: f64 = (0..nav.rays.len())
+            .filter(|&i| {
+                model.ray_intersection(nav.rays[i]).is_some_and(|t| {
+                    let h = model.axis.coords(nav.rays[i] * t).h;
+                    (lo..hi).contains(&h)
+                })
+            })
+            .map(|i| nav.wall_footprint(&model, i))
+            .sum();
+        let want = std::f64::consts::TAU * 0.20 * (hi - lo);
+        assert!((area / want - 1.0).abs() < 0.03, "area {area} m^2, band {want} m^2");
+    }
+
+    /// The solid angles of all pixels add up to the field of view's: for a
+    /// pinhole, the solid angle of the rectangle of half-sizes a, b (in
+    /// units of the focal length) is 4 asin(a b / sqrt((1 + a^2)(1 + b^2))).
+    /// Border pixels take one-sided steps, exact to first order, so the sum
+    /// is within 0.5 % (a pixel's curvature over the field is below that).
+    #[test]
+    fn pixel_solid_angles_add_up_to_the_field_of_view() {
+        let camera = CameraModel::centred(176, 144, 0.008, 40e-6);
+        let rays = camera.pixel_rays();
+        let total: f64 = pixel_solid_angles(&rays, 176, 144).iter().sum();
+        let (a, b) = (88.0 / 200.0, 72.0 / 200.0);
+        let want = 4.0 * (a * b / ((1.0f64 + a * a) * (1.0 + b * b)).sqrt()).asin();
+        assert!((total / want - 1.0).abs() < 0.005, "sum {total} sr, field {want} sr");
     }
 }

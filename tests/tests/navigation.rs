@@ -166,19 +166,22 @@ const IDEAL: Bounds = Bounds { camera: "ideal", sets: &[], detection: 0.95, max_
 
 /// SR3000 frames (multipath, PSF, noise, fixed pattern, wiggling): the
 /// figures this library reaches (README, "Landmarks through the SR3000
-/// model" in core/NAV.md), each bound a margin of about a third above what it measured
-/// (y / t left / t right: detection 93 / 100 / 63 %, median error 4.5 /
-/// 4.1 / 3.1 cm, speed +7.9 / -12.0 / -5.9 %), so that a change that loses
-/// ground fails. The issue's targets (90 %, 3 cm, 10 %) are not all met.
-const SR3000: Bounds = Bounds { camera: "sr3000", sets: &[], detection: 0.55, max_error_m: 0.15, median_error_m: 0.06, speed: 0.16 };
+/// model" in core/NAV.md), each bound a margin above what it measured
+/// (y / t left / t right: detection 100 / 100 / 93 %, median error 4.6 /
+/// 4.1 / 3.6 cm, speed +8.2 / -12.4 / -0.4 %), so that a change that loses
+/// ground fails: detection the issue's 90 %, errors and speed about a
+/// third above. The issue's 3 cm and 10 % are not met: the camera unit's
+/// fixed pattern (core/NAV.md).
+const SR3000: Bounds = Bounds { camera: "sr3000", sets: &[], detection: 0.90, max_error_m: 0.15, median_error_m: 0.06, speed: 0.16 };
 
 /// SR3000 frames from a unit whose fixed pattern has been calibrated out
 /// (`sensor.fpn.enabled=false`): the fixed pattern is what keeps the
 /// uncalibrated figures from the issue's targets (core/NAV.md). Measured on
-/// the T junction: detection 24/27 on each opening, median error 9.5 mm,
-/// speed -5.8 / -6.3 %; bounds: the issue's 3 cm and 10 %, detection 85 %.
+/// the T junction: detection 27/27 on each opening, median error 9.4 /
+/// 9.7 mm, worst 27 mm, speed -4.8 / -5.4 %; bounds: the issue's 90 %,
+/// 3 cm and 10 %, and 5 cm at worst.
 const SR3000_CALIBRATED: Bounds =
-    Bounds { camera: "sr3000", sets: &["sensor.fpn.enabled=false"], detection: 0.85, max_error_m: 0.05, median_error_m: 0.03, speed: 0.10 };
+    Bounds { camera: "sr3000", sets: &["sensor.fpn.enabled=false"], detection: 0.90, max_error_m: 0.05, median_error_m: 0.03, speed: 0.10 };
 
 fn check_junction(scene: &str, expected_openings: usize, b: &Bounds) {
     let tmp = tempfile::tempdir().unwrap();
@@ -315,9 +318,10 @@ fn integer(v: &Value, key: &str, ctx: &str) -> u64 {
 fn navigate_output_has_the_issues_shape() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
-    // Seeded; 34 frames: the T junction's openings are detected from
-    // frame 23 on, enough for confirmed tracks.
-    let ds = render("t_junction", &data, Some(34), Some(11));
+    // Seeded; 40 frames: the T junction's openings are landmarks from
+    // frame 30 on (1.6 m, `landmarks.max_distance_m`), enough for
+    // confirmed tracks.
+    let ds = render("t_junction", &data, Some(40), Some(11));
     let run = navigate_dataset(&ds, &NavConfig::default()).unwrap();
     let out = tmp.path().join("run");
     write_run(&out, &run, false).unwrap();
