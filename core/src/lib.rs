@@ -27,6 +27,7 @@
 //! `core` never depends on the simulator.
 
 pub mod axisview;
+pub mod calibration;
 pub mod camera;
 pub mod config;
 pub mod dataset;

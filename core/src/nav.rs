@@ -1170,6 +1170,19 @@ pub fn navigate_with_map(
     keep_deviation: bool,
     map: Option<&crate::map::LandmarkMap>,
 ) -> Result<NavRun> {
+    navigate_calibrated(source, cfg, keep_deviation, map, None)
+}
+
+/// As [`navigate_with_map`], with each frame's range corrected by a
+/// per-pixel range calibration first ([`crate::calibration`]; its size must
+/// be the recording's).
+pub fn navigate_calibrated(
+    source: &dyn FrameSource,
+    cfg: &NavConfig,
+    keep_deviation: bool,
+    map: Option<&crate::map::LandmarkMap>,
+    calibration: Option<&crate::calibration::RangeCalibration>,
+) -> Result<NavRun> {
     let mut localiser = map.map(|m| crate::localise::Localiser::new(m, cfg.localisation.clone())).transpose()?;
     let mut localisation = Vec::new();
     let mut nav = source.navigator(cfg.clone())?;
@@ -1177,8 +1190,13 @@ pub fn navigate_with_map(
     let mut run = NavRun::default();
     for i in 0..source.len() {
         let Some(info) = source.frame_info(i) else { break };
-        let frame = source.read_frame(i)?;
+        let mut frame = source.read_frame(i)?;
         require_channels(&frame, &info.path, &NAV_CHANNELS)?;
+        if let Some(cal) = calibration {
+            let mut range = frame.channel(crate::frame::channels::RANGE)?.to_vec();
+            cal.apply(&mut range).map_err(|e| e.in_file(&info.path))?;
+            frame.insert(crate::frame::channels::RANGE, range)?;
+        }
         let out = nav.process(&frame, info.index, info.time_s).map_err(|e| e.in_file(&info.path))?;
         if let Some(f) = localiser.as_mut() {
             let seen: Vec<crate::localise::Measurement> = (out.detections.landmarks.iter())

@@ -93,7 +93,7 @@ fn msac_cylinder_recovered_within_1cm_1deg_with_30pct_outliers() {
         let pts = synthetic_points(&mut rng, &truth, sigma, outliers);
         let f = fit(&pts, ModelKind::Cylinder, &cold_start(&pts), 0.05, &s).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
         let (e0, e1, ang) = axis_error(&f.model.axis, &truth.axis);
-        // Issue 5's tolerances: 1 cm and 1 degree.
+        // The fit is held to 1 cm and 1 degree.
         assert!(
             e0 < 0.01 && e1 < 0.01 && ang < 1.0 && (f.model.axis.r - r).abs() < 0.01,
             "seed {seed} (sigma {sigma:.4}, outliers {outliers:.2}): errors {e0:.4} {e1:.4} m, {ang:.3} deg, r {:.4} vs {r:.4}",

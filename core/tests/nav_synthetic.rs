@@ -61,7 +61,7 @@ fn t_openings_left_and_right_are_landmarks_at_their_near_edge() {
             assert!(out.model.is_some(), "{name} {hc}: {:?}", out.fit_failure);
             assert_eq!(out.landmarks.len(), 1, "{name} {hc}: {out:#?}");
             let l = &out.landmarks[0];
-            // Issue 5: range error at most 3 cm.
+            // Range error at most 3 cm.
             assert!((l.distance_m - (hc - 0.2)).abs() < 0.03, "{name} {hc}: {l:?}");
             let dth = tofpipe_core::track::angle_diff(l.theta_rad, theta);
             // The nearest point of a T opening is on its centre line, but
@@ -116,7 +116,7 @@ fn approach_to_a_t_gives_one_confirmed_track_and_the_speed() {
             }
         }
     }
-    // Issue 5: detected within 3 cm in at least 95 % of the frames where
+    // Detected within 3 cm in at least 95 % of the frames where
     // the truth lies in 0.7-1.5 m.
     assert!(detected_in_range as f64 >= 0.95 * frames_in_range as f64, "{detected_in_range} of {frames_in_range}");
     let tracks = nav.tracks();
@@ -124,7 +124,7 @@ fn approach_to_a_t_gives_one_confirmed_track_and_the_speed() {
     assert_eq!(confirmed.len(), 1, "{tracks:#?}");
     let tr = confirmed[0];
     assert_eq!(tr.side, tofpipe_core::track::Side::Right);
-    // Issue 5: approach speed within 5 %.
+    // Approach speed within 5 %.
     let s = tr.speed_mps.unwrap();
     assert!((s - v).abs() < 0.05 * v, "speed {s}");
 }

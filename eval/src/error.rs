@@ -39,6 +39,10 @@ pub enum EvalError {
     /// An external navigator (`--navigator`) failed.
     #[error("navigator `{command}`: {message}")]
     Navigator { command: String, message: String },
+    /// `diagnose`: the twin does not fit the measured frames (wrong scene,
+    /// poses outside it, most pixels invalid), so no cause is named.
+    #[error("twin does not match: {0}")]
+    TwinMismatch(String),
     /// `regress`: metrics got worse beyond their tolerance (the table
     /// names each one).
     #[error("{0}")]

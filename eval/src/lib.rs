@@ -4,8 +4,10 @@
 //! and the subcommands' implementations.
 
 pub mod bench;
+pub mod calibrate;
 pub mod crosscheck;
 pub mod demo;
+pub mod diagnose;
 pub mod error;
 pub mod interrupt;
 pub mod limits;

@@ -8,7 +8,7 @@ use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 use tofpipe_eval::error::EvalError;
-use tofpipe_eval::{bench, crosscheck, demo, limits, map_cmd, navigate, regress, report, score, sweep};
+use tofpipe_eval::{bench, calibrate, crosscheck, demo, diagnose, limits, map_cmd, navigate, regress, report, score, sweep};
 use tofpipe_sim::SimError;
 use tofpipe_sim::output::{RenderOptions, render_dataset};
 
@@ -91,6 +91,21 @@ enum Command {
         /// Landmark map of the route (from `tofpipe map`): also localise the robot along it (writes localisation.json).
         #[arg(long)]
         map: Option<PathBuf>,
+        /// Per-pixel range calibration (from `tofpipe calibrate --stage 2`): correct every frame's range with it first.
+        #[arg(long)]
+        calibration: Option<PathBuf>,
+    },
+    /// Fit the grasping paper's stage-2 range calibration (per pixel c = m d + o) from a dataset of a known target, e.g. scenes/calibration_wall.toml rendered with the camera to calibrate.
+    Calibrate {
+        /// Calibration stage; only 2 (the per-pixel range map from a wall at known distances) is implemented.
+        #[arg(long, value_parser = clap::value_parser!(u8).range(1..=3))]
+        stage: u8,
+        /// Dataset of the target (its gt.range is the known geometry).
+        #[arg(long)]
+        data: PathBuf,
+        /// Calibration file to write (TOML); an existing file is replaced only if it is a range calibration.
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Score a navigation run against the truth of its dataset: writes DIR/score.json, DIR/score.md and DIR/plots/*.png.
     Score {
@@ -170,6 +185,27 @@ enum Command {
         /// max_depth = bounces + 2), besides Mitsuba's unlimited depth.
         #[arg(long)]
         like_for_like: bool,
+    },
+    /// Hold measured frames (range and amplitude) against the simulation of their twin: name the camera-model defect that explains the residual, fit it, check it on held-out frames (writes DIR/diagnosis.json, DIR/report.md, DIR/profile.toml; docs/diagnose.md).
+    Diagnose {
+        /// The measured frames: a tofpipe dataset folder (only its range and amplitude channels and its poses are read).
+        #[arg(long)]
+        measured: PathBuf,
+        /// The twin's scene (default: the dataset's scene.toml).
+        #[arg(long)]
+        twin: Option<PathBuf>,
+        /// Starting camera profile: a built-in name or a .toml file.
+        #[arg(long, default_value = "sr3000")]
+        camera: String,
+        /// Override a starting-profile value (repeatable), as for `render`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Frames held out of the fit: every:N or frames:A-B (positions from 0).
+        #[arg(long, default_value = "every:4")]
+        holdout: String,
+        /// Folder to write the diagnosis into.
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Print the valid range of every number in scenes, camera profiles,
     /// navigation configurations and dataset.json (Markdown; docs/limits.md
@@ -281,7 +317,10 @@ fn run(cli: Cli) -> Result<String, EvalError> {
                 out.display()
             ))
         }
-        Command::Navigate { data, out, config, debug, map } => navigate::run(&data, &out, config.as_deref(), debug, map.as_deref()),
+        Command::Navigate { data, out, config, debug, map, calibration } => {
+            navigate::run(&data, &out, config.as_deref(), debug, map.as_deref(), calibration.as_deref())
+        }
+        Command::Calibrate { stage, data, out } => calibrate::run(stage, &data, &out),
         Command::Map { scene, out } => map_cmd::run(&scene, &out),
         Command::Report(a) => report::run(&a),
         Command::Regress(a) => regress::run(&a),
@@ -326,6 +365,19 @@ fn run(cli: Cli) -> Result<String, EvalError> {
                 like_for_like,
             })?;
             if agree { Ok(text) } else { Err(EvalError::Mismatch(text)) }
+        }
+        Command::Diagnose { measured, twin, camera, sets, holdout, out } => {
+            let opts = diagnose::Options {
+                measured,
+                twin,
+                camera,
+                sets,
+                holdout: diagnose::Holdout::parse(&holdout)?,
+                out: Some(out.clone()),
+                progress: true,
+            };
+            let d = diagnose::run(&opts)?;
+            Ok(diagnose::output::summary(&d, &out))
         }
         Command::Limits => Ok(limits::markdown()),
         Command::Bench { scene, camera, seconds, sets, multipath, spp, draws } => match multipath {

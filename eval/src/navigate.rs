@@ -1,5 +1,5 @@
 //! `tofpipe navigate --data DIR --out RUN [--config FILE] [--map MAP.toml]
-//! [--debug]`: runs the navigation library (`tofpipe_core::nav`) over a
+//! [--calibration CAL.toml] [--debug]`: runs the navigation library (`tofpipe_core::nav`) over a
 //! recording and writes `RUN/detections.json`, `RUN/tracks.json`,
 //! `RUN/run.json` (the run format's manifest, `crate::runformat`),
 //! `RUN/obstacles.json`, `RUN/obstacle_tracks.json`, `RUN/paths.json`, with
@@ -18,16 +18,35 @@
 //! unless every frame was navigated.
 
 use std::path::Path;
+use tofpipe_core::calibration::RangeCalibration;
 use tofpipe_core::config::NavConfig;
 use tofpipe_core::map::LandmarkMap;
-use tofpipe_core::nav::{navigate_with_map, write_run};
+use tofpipe_core::nav::{navigate_calibrated, write_run};
 use tofpipe_core::path::PathStatus;
 use tofpipe_core::recording::{FrameSource, Recording, RecordingKind};
 
 /// Runs the navigator; returns a one-line summary or an error message.
-pub fn run(data: &Path, out: &Path, config: Option<&Path>, debug: bool, map: Option<&Path>) -> crate::error::Result<String> {
+pub fn run(
+    data: &Path,
+    out: &Path,
+    config: Option<&Path>,
+    debug: bool,
+    map: Option<&Path>,
+    calibration: Option<&Path>,
+) -> crate::error::Result<String> {
     let rec = Recording::open(data)?;
     let map = map.map(LandmarkMap::load).transpose()?;
+    let calibration = calibration.map(RangeCalibration::load).transpose()?;
+    if let Some(c) = &calibration {
+        let cam = rec.camera();
+        if (c.width, c.height) != (cam.width, cam.height) {
+            return Err(tofpipe_core::CoreError::Invalid {
+                path: data.to_path_buf(),
+                message: format!("frames of {} x {} px, but the calibration is for {} x {} px", cam.width, cam.height, c.width, c.height),
+            }
+            .into());
+        }
+    }
     let base = rec.default_config();
     let (cfg, cfg_name) = match config {
         Some(p) => {
@@ -46,7 +65,7 @@ pub fn run(data: &Path, out: &Path, config: Option<&Path>, debug: bool, map: Opt
             (base, name.to_string())
         }
     };
-    let run = navigate_with_map(&rec, &cfg, debug, map.as_ref())?;
+    let run = navigate_calibrated(&rec, &cfg, debug, map.as_ref(), calibration.as_ref())?;
     write_run(out, &run, debug)?;
     // A localisation.json of an earlier run with --map into the same folder
     // would be scored as this run's.

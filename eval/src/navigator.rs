@@ -44,7 +44,7 @@ impl Navigator {
     /// for the built-in navigator). Returns the navigator's summary line.
     pub fn run(&self, data: &Path, run: &Path, map: Option<&Path>) -> Result<String> {
         match self {
-            Navigator::BuiltIn { config } => crate::navigate::run(data, run, config.as_deref(), false, map),
+            Navigator::BuiltIn { config } => crate::navigate::run(data, run, config.as_deref(), false, map, None),
             Navigator::Command(template) => run_command(template, data, run),
         }
     }

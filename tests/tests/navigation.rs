@@ -1,5 +1,5 @@
 //! The navigation library on rendered `ideal` frames, checked against the
-//! truth the renderer writes into `dataset.json` (issue 5, "Must show").
+//! truth the renderer writes into `dataset.json`.
 //!
 //! Each test prints the figures it measured (`cargo test -p tofpipe-tests
 //! --test navigation -- --nocapture`).
@@ -156,13 +156,17 @@ struct Bounds {
     median_error_m: f64,
     /// Largest relative speed error.
     speed: f64,
+    /// Navigate with the stage-2 range calibration fitted on
+    /// `calibration_wall.toml` rendered with the same camera.
+    calibrated: bool,
 }
 
 /// Ideal frames: detection in every frame but rounding (95 %), 3 cm range
 /// error (the issue's), speed within 1 % (the issue's, after the edge
 /// estimate stopped biasing the distance short by half a pixel
 /// footprint).
-const IDEAL: Bounds = Bounds { camera: "ideal", sets: &[], detection: 0.95, max_error_m: 0.03, median_error_m: 0.01, speed: 0.01 };
+const IDEAL: Bounds =
+    Bounds { camera: "ideal", sets: &[], detection: 0.95, max_error_m: 0.03, median_error_m: 0.01, speed: 0.01, calibrated: false };
 
 /// SR3000 frames (multipath, PSF, noise, fixed pattern, wiggling): the
 /// figures this library reaches (README, "Landmarks through the SR3000
@@ -172,7 +176,8 @@ const IDEAL: Bounds = Bounds { camera: "ideal", sets: &[], detection: 0.95, max_
 /// ground fails: detection the issue's 90 %, errors and speed about a
 /// third above. The issue's 3 cm and 10 % are not met: the camera unit's
 /// fixed pattern (core/NAV.md).
-const SR3000: Bounds = Bounds { camera: "sr3000", sets: &[], detection: 0.90, max_error_m: 0.15, median_error_m: 0.06, speed: 0.16 };
+const SR3000: Bounds =
+    Bounds { camera: "sr3000", sets: &[], detection: 0.90, max_error_m: 0.15, median_error_m: 0.06, speed: 0.16, calibrated: false };
 
 /// SR3000 frames from a unit whose fixed pattern has been calibrated out
 /// (`sensor.fpn.enabled=false`): the fixed pattern is what keeps the
@@ -180,8 +185,57 @@ const SR3000: Bounds = Bounds { camera: "sr3000", sets: &[], detection: 0.90, ma
 /// the T junction: detection 27/27 on each opening, median error 9.4 /
 /// 9.7 mm, worst 27 mm, speed -4.8 / -5.4 %; bounds: the issue's 90 %,
 /// 3 cm and 10 %, and 5 cm at worst.
-const SR3000_CALIBRATED: Bounds =
-    Bounds { camera: "sr3000", sets: &["sensor.fpn.enabled=false"], detection: 0.90, max_error_m: 0.05, median_error_m: 0.03, speed: 0.10 };
+const SR3000_CALIBRATED: Bounds = Bounds {
+    camera: "sr3000",
+    sets: &["sensor.fpn.enabled=false"],
+    detection: 0.90,
+    max_error_m: 0.05,
+    median_error_m: 0.03,
+    speed: 0.10,
+    calibrated: false,
+};
+
+/// SR3000 frames navigated with the grasping paper's stage-2 range
+/// calibration (`tofpipe calibrate --stage 2`: per pixel `c = m d + o`,
+/// fitted on `calibration_wall.toml`, a grey wall at 0.50-1.25 m, rendered
+/// with the same camera unit), as the camera would be used. Measured: T
+/// left / right 25/27 and 27/27, median 18 / 17 mm, speed -5.3 / -5.0 %;
+/// y junction 27/27, 20 mm, -5.2 %. Bounds: the issue's 90 %, 3 cm and
+/// 10 %, and 6 cm at worst (measured 45 mm).
+const SR3000_STAGE2: Bounds =
+    Bounds { camera: "sr3000", sets: &[], detection: 0.90, max_error_m: 0.06, median_error_m: 0.03, speed: 0.10, calibrated: true };
+
+/// Renders `calibration_wall.toml` with `camera` into `dir/cal` and fits
+/// the stage-2 calibration on it, as `tofpipe calibrate --stage 2` does.
+fn stage2_calibration(dir: &std::path::Path, camera: &str) -> tofpipe_core::calibration::RangeCalibration {
+    use tofpipe_core::frame::channels;
+    let ds = render_with(&scene_path("calibration_wall"), &dir.join("cal"), None, None, camera, &[]);
+    let views: Vec<(Vec<f32>, Vec<f32>)> = (0..ds.len())
+        .map(|i| {
+            let f = ds.frame(i).unwrap();
+            (f.channel(channels::RANGE).unwrap().to_vec(), f.channel(channels::GT_RANGE).unwrap().to_vec())
+        })
+        .collect();
+    let cam = ds.camera();
+    let cal = tofpipe_core::calibration::RangeCalibration::fit(
+        views.iter().map(|(m, t)| (m.as_slice(), t.as_slice())),
+        cam.width,
+        cam.height,
+        ds.meta.camera.ambiguity_range_m,
+        "calibration_wall",
+    )
+    .unwrap();
+    eprintln!(
+        "stage-2 calibration on {} poses: rms {:.1} mm before, {:.1} mm after",
+        cal.poses,
+        1e3 * cal.rms_before_m,
+        1e3 * cal.rms_after_m
+    );
+    // The fit must take out most of the wall's range error (fixed pattern,
+    // wiggling): under a quarter of it left.
+    assert!(cal.rms_after_m < 0.25 * cal.rms_before_m, "{} -> {}", cal.rms_before_m, cal.rms_after_m);
+    cal
+}
 
 fn check_junction(scene: &str, expected_openings: usize, b: &Bounds) {
     let tmp = tempfile::tempdir().unwrap();
@@ -191,7 +245,12 @@ fn check_junction(scene: &str, expected_openings: usize, b: &Bounds) {
     assert_eq!(ds.reports_counts(), b.camera != "ideal", "{}", b.camera);
     let cfg = tofpipe_core::recording::FrameSource::default_config(&ds);
     assert_eq!(cfg, if b.camera == "ideal" { NavConfig::default() } else { NavConfig::counts() });
-    let run: NavRun = navigate_dataset(&ds, &cfg).unwrap();
+    let run: NavRun = if b.calibrated {
+        let cal = stage2_calibration(tmp.path(), b.camera);
+        tofpipe_core::nav::navigate_calibrated(&ds, &cfg, false, None, Some(&cal)).unwrap()
+    } else {
+        navigate_dataset(&ds, &cfg).unwrap()
+    };
     let ops = openings(&ds);
     assert_eq!(ops.len(), expected_openings, "{scene}: truth openings");
     // Detections are matched to openings by side, so the test needs the
@@ -297,6 +356,16 @@ fn y_junction_landmarks_through_the_sr3000_model() {
 #[test]
 fn t_junction_landmarks_through_the_sr3000_model() {
     check_junction("t_junction", 2, &SR3000);
+}
+
+#[test]
+fn y_junction_landmarks_through_the_sr3000_model_after_stage_2_calibration() {
+    check_junction("y_junction", 1, &SR3000_STAGE2);
+}
+
+#[test]
+fn t_junction_landmarks_through_the_sr3000_model_after_stage_2_calibration() {
+    check_junction("t_junction", 2, &SR3000_STAGE2);
 }
 
 #[test]

@@ -10,7 +10,7 @@ use super::regions::{depth_edges, regions};
 use super::settings::Setting;
 use super::stats::{mean, per_pass_pixel_noise, quantile, region_stat};
 
-/// Tolerances of the must-show checks (issue 4).
+/// Tolerances of the cross-check.
 pub const DEPTH_TOL_MM: f64 = 0.5;
 pub const AMPLITUDE_TOL_REL: f64 = 0.005;
 pub const MULTIPATH_TOL_MM: f64 = 1.0;

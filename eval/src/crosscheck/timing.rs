@@ -15,7 +15,7 @@ use super::settings::SUBPIXEL_N;
 use super::stats::quantile;
 use crate::bench::{self, NoisePoint};
 
-/// Per-pixel noise target of the timing measurement (issue 4: "the time
+/// Per-pixel noise target of the timing measurement ("the time
 /// each renderer needs for the one-bounce multipath phasor of
 /// straight.toml at 2 mm per-pixel noise").
 pub const TIMING_TARGET_MM: f64 = 2.0;
