@@ -67,7 +67,8 @@ pub enum CoreError {
     Measured(#[from] crate::measured::MeasuredError),
 }
 
-fn located(path: &Path, line: Option<usize>, field: &str, message: &str) -> String {
+/// `path:line: field: message`, leaving out a missing line or field.
+pub(crate) fn located(path: &Path, line: Option<usize>, field: &str, message: &str) -> String {
     let mut s = path.display().to_string();
     if let Some(l) = line {
         s.push_str(&format!(":{l}"));

@@ -2,6 +2,7 @@
 //! file it is about, and, for an array inside an `.npz` archive, the array;
 //! a sidecar error also names the line and the key.
 
+use crate::error::located;
 use std::path::{Path, PathBuf};
 
 /// What can go wrong reading a sidecar and its arrays. Converts into
@@ -56,20 +57,6 @@ pub enum MeasuredError {
 
 /// The element types an array may have, as the errors list them.
 pub const VALID_DTYPES: &str = "uint8, uint16, uint32, uint64, int8, int16, int32, int64, float32, float64 (either byte order)";
-
-fn located(path: &Path, line: Option<usize>, field: &str, message: &str) -> String {
-    let mut s = path.display().to_string();
-    if let Some(l) = line {
-        s.push_str(&format!(":{l}"));
-    }
-    s.push_str(": ");
-    if !field.is_empty() {
-        s.push_str(field);
-        s.push_str(": ");
-    }
-    s.push_str(message);
-    s
-}
 
 fn at(path: &Path, array: &Option<String>) -> String {
     match array {
