@@ -325,7 +325,7 @@ mod tests {
     #[test]
     fn the_built_in_navigators_runs_pass() {
         let tmp = tempfile::tempdir().unwrap();
-        for (scene, frames) in [("t_junction", 34), ("obstacle_box", 12)] {
+        for (scene, frames) in [("t_junction", 40), ("obstacle_box", 12)] {
             let data = tmp.path().join(scene);
             let ds = render(scene, &data, frames);
             let map =
