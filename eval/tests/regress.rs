@@ -45,11 +45,11 @@ fn regress_passes_fails_on_a_harmful_setting_and_update_makes_it_pass() {
     assert!(ok, "the committed baseline must pass:\n{log}");
     assert!(log.contains("landmarks.detection_rate") && log.contains("within their tolerance"), "{log}");
 
-    // A far stricter landmark threshold (12 cm of deviation instead of 3 cm)
-    // loses the openings' first frames: the detection rate falls from 1.0
-    // to 0.93, beyond its 0.05 tolerance.
+    // Landmarks only within 1.2 m instead of 1.6 m lose the openings'
+    // frames at 1.2-1.5 m of the 0.7-1.5 m window: the detection rate falls
+    // from 1.0 to 0.63 (17 of 27), beyond its 0.05 tolerance.
     let harmful = tmp.path().join("strict.toml");
-    std::fs::write(&harmful, "[landmarks]\ndeviation_threshold_m = 0.12\n").unwrap();
+    std::fs::write(&harmful, "[landmarks]\nmax_distance_m = 1.2\n").unwrap();
     let h = harmful.to_str().unwrap();
     let (ok, log) = regress(&b, &work, &["--config", h]);
     assert!(!ok, "a harmful setting must fail:\n{log}");
