@@ -65,6 +65,9 @@ pub enum CoreError {
     /// ([`crate::measured`]); the error names its file.
     #[error(transparent)]
     Measured(#[from] crate::measured::MeasuredError),
+    /// The laser-ring profiler ([`crate::ring`]).
+    #[error(transparent)]
+    Ring(#[from] crate::ring::RingError),
 }
 
 /// `path:line: field: message`, leaving out a missing line or field.
@@ -105,6 +108,7 @@ impl CoreError {
             | CoreError::NotFound { path, .. }
             | CoreError::InFile { path, .. } => Some(path),
             CoreError::Measured(e) => Some(e.path()),
+            CoreError::Ring(e) => e.path(),
             CoreError::MissingChannel(_) | CoreError::SizeMismatch { .. } | CoreError::Camera(_) => None,
         }
     }

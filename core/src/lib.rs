@@ -22,6 +22,8 @@
 //!   exports) as one [`recording::FrameSource`] the navigator runs on.
 //! * [`testdata`]: where tests find the measured data beside the checkout,
 //!   and whether its absence skips or fails them.
+//! * [`ring`]: the omnidirectional laser-ring profiler of the laser-ring
+//!   paper: camera model, stripe extraction, reconstruction, deformations.
 //! * [`synth`]: analytic pipe/branch frames for tests and benchmarks.
 //!
 //! `core` never depends on the simulator.
@@ -47,6 +49,7 @@ pub mod path;
 pub mod pipe;
 pub mod plane;
 pub mod recording;
+pub mod ring;
 pub mod synth;
 pub mod testdata;
 pub mod tomldoc;

@@ -29,6 +29,7 @@ pub mod preview;
 pub mod profile;
 pub mod quartic;
 pub mod render;
+pub mod ring;
 pub mod scene;
 pub mod sensor;
 pub mod trajectory;
