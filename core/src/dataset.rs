@@ -373,7 +373,7 @@ fn check_camera(c: &CameraInfo) -> std::result::Result<(), (String, String)> {
 
 /// A serde_json error as a [`CoreError::Field`] with the line and the path
 /// of the field it occurred in.
-fn json_error(text: &str, path: &Path, e: &serde_json::Error) -> CoreError {
+pub(crate) fn json_error(text: &str, path: &Path, e: &serde_json::Error) -> CoreError {
     let full = e.to_string();
     if e.line() == 0 {
         return CoreError::Json { path: path.to_path_buf(), message: full };
@@ -495,7 +495,7 @@ fn json_path_at(text: &str, offset: usize) -> String {
 
 /// The 1-based line where the JSON value at `field` starts, if the text
 /// has it.
-fn json_line_of(text: &str, field: &str) -> Option<usize> {
+pub(crate) fn json_line_of(text: &str, field: &str) -> Option<usize> {
     let mut found = None;
     walk_json(text, |at, path, start| {
         if start && path == field {

@@ -17,6 +17,7 @@ pub mod navigator;
 pub mod pipeline;
 pub mod regress;
 pub mod report;
+pub mod ring;
 pub mod runformat;
 pub mod schema;
 pub mod score;

@@ -36,6 +36,13 @@ pub fn markdown() -> String {
         &CameraProfile::limits(),
         "",
     );
+    table(
+        &mut out,
+        "Ring profiles (the laser-ring profiler) and `--set`",
+        "`sim/src/ring/profile.rs` (`ring::profile::LIMITS`).",
+        tofpipe_sim::ring::profile::LIMITS,
+        "",
+    );
     table(&mut out, "Navigation configurations", "`core/src/config.rs`.", &NavConfig::limits(), "");
     let mut cam: Vec<Limit> = CameraModel::LIMITS.to_vec();
     cam.extend_from_slice(dataset::CAMERA_LIMITS);

@@ -36,7 +36,7 @@ enum Command {
         /// Output dataset folder.
         #[arg(long)]
         out: PathBuf,
-        /// Camera profile: a built-in name (ideal) or a .toml file.
+        /// Camera profile: a built-in name (ideal, sr3000, sr4000; asodvs, the laser-ring profiler, writes a ring dataset) or a .toml file.
         #[arg(long, default_value = "ideal")]
         camera: String,
         /// Render the first N frames; for a single-pose scene, N frames of that pose.
@@ -119,6 +119,8 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// The laser-ring paper's reconstruction over a ring dataset (rendered with a ring profile such as asodvs): cross-sections, point cloud, deformations (RUN/cross_sections.json, pipe.ply, deformations.json).
+    Profile(tofpipe_eval::ring::profile::ProfileCli),
     /// Write DIR/report.html: one self-contained page of a score folder (plots, tables, key frames, the scene and profile).
     Report(report::ReportCli),
     /// Render, navigate and score the named scenarios of eval/baselines/ and compare each metric with its baseline (exit status 1 naming each metric that got worse).
@@ -188,7 +190,7 @@ enum Command {
     },
     /// Hold measured frames (range and amplitude) against the simulation of their twin: name the camera-model defect that explains the residual, fit it, check it on held-out frames (writes DIR/diagnosis.json, DIR/report.md, DIR/profile.toml; docs/diagnose.md).
     Diagnose {
-        /// The measured frames: a tofpipe dataset folder (only its range and amplitude channels and its poses are read).
+        /// The measured frames: a tofpipe dataset folder (only its range and amplitude channels and its poses are read), a folder of MESA exports (*.dat), or NumPy arrays with their sidecar TOML (docs/measured-format.md).
         #[arg(long)]
         measured: PathBuf,
         /// The twin's scene (default: the dataset's scene.toml).
@@ -292,10 +294,86 @@ fn render(opts: &RenderOptions) -> Result<String, EvalError> {
     ))
 }
 
+/// Whether `--camera` names a ring profile (the laser-ring profiler): a
+/// built-in ring name or a file whose `format` says so.
+fn is_ring_profile(camera: &str) -> bool {
+    use tofpipe_sim::ring::profile::{BUILTIN, FORMAT};
+    if BUILTIN.iter().any(|(n, _)| *n == camera) {
+        return true;
+    }
+    std::fs::read_to_string(camera)
+        .ok()
+        .and_then(|t| t.parse::<toml::Table>().ok())
+        .is_some_and(|t| t.get("format").and_then(|v| v.as_str()) == Some(FORMAT))
+}
+
+fn render_ring(opts: &tofpipe_sim::ring::output::RingRenderOptions) -> Result<String, EvalError> {
+    let bar = progress_bar(0, "render");
+    let t0 = std::time::Instant::now();
+    let summary = tofpipe_sim::ring::output::render_ring_dataset(opts, &|done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    });
+    bar.finish_and_clear();
+    let summary = match summary {
+        Ok(s) => s,
+        Err(e @ SimError::Interrupted { .. }) => {
+            eprintln!("error: {e}");
+            std::process::exit(tofpipe_eval::interrupt::EXIT_INTERRUPTED.into());
+        }
+        Err(e) => return Err(e.into()),
+    };
+    for n in &summary.notes {
+        eprintln!("note: {n}");
+    }
+    let out = summary.out.display();
+    Ok(format!(
+        "wrote {} ring frames (seed {}) to {out} in {:.2} s:\n  {out}/dataset.json\n  {out}/frames/000000.exr (laser, texture, truth) ..",
+        summary.frames,
+        summary.seed,
+        t0.elapsed().as_secs_f64(),
+    ))
+}
+
 fn run(cli: Cli) -> Result<String, EvalError> {
     match cli.command {
+        Command::Render { scene, out, camera, frames, seed, sets, no_preview } if is_ring_profile(&camera) => {
+            render_ring(&tofpipe_sim::ring::output::RingRenderOptions {
+                scene,
+                out,
+                profile: camera,
+                sets,
+                frames,
+                seed,
+                previews: !no_preview,
+                cancel: Some(interrupt_flag()),
+            })
+        }
         Command::Render { scene, out, camera, frames, seed, sets, no_preview } => {
             render(&RenderOptions { scene, out, camera, sets, frames, seed, previews: !no_preview, cancel: None })
+        }
+        Command::Profile(a) => {
+            let bar = progress_bar(0, "profile");
+            let t0 = std::time::Instant::now();
+            let s = tofpipe_eval::ring::profile::run(&a, &|done, total| {
+                bar.set_length(total as u64);
+                bar.set_position(done as u64);
+            });
+            bar.finish_and_clear();
+            let s = s?;
+            let motion = if a.motion == tofpipe_eval::ring::profile::MotionArg::Texture {
+                format!("; motion from the texture in {} steps ({} failed: the previous step kept)", s.motion_estimated, s.motion_failed)
+            } else {
+                String::new()
+            };
+            Ok(format!(
+                "profiled {} frames ({} measured, {} points{motion}) in {:.2} s:\n  {out}/cross_sections.json\n  {out}/deformations.json\n  {out}/pipe.ply",
+                s.frames,
+                s.measured,
+                s.points,
+                t0.elapsed().as_secs_f64(),
+                out = a.out.display()
+            ))
         }
         Command::Demo { out, camera, frames } => match demo::run(&out, &camera, frames, Some(interrupt_flag())) {
             Err(e @ EvalError::Sim(SimError::Interrupted { .. })) => {
@@ -325,6 +403,10 @@ fn run(cli: Cli) -> Result<String, EvalError> {
         Command::Report(a) => report::run(&a),
         Command::Regress(a) => regress::run(&a),
         Command::Sweep(a) => sweep::run(&a),
+        Command::Score { data, run, out } if tofpipe_eval::ring::is_ring_dataset(&data) => {
+            let (_, md) = tofpipe_eval::ring::score_dirs(&data, &run, &out)?;
+            Ok(format!("{}\nwrote {}/score.json, score.md, plots/", md.trim_end(), out.display()))
+        }
         Command::Score { data, run, out } => {
             let (s, ds, rd) = score::score_dirs(&data, &run, &score::ScoreSettings::default())?;
             score::write_score(&out, &s, &ds, &rd)?;

@@ -67,7 +67,17 @@ enum Hidden {
     Fpn(f64, f64),
     /// Outside the library: a range drift growing with frame time (m/s).
     Drift(f64),
+    /// The noise law: `electrons_per_count` times the first factor (with
+    /// `electrons_per_unit_s` and `full_well_e`, so that the amplitudes in
+    /// counts stay), `read_noise_e` times the second. Static frames.
+    Noise(f64, f64),
 }
+
+/// sr3000's electron scale and read noise (sim/profiles/sr3000.toml).
+const SR3000_E_PER_COUNT: f64 = 3.0;
+const SR3000_E_PER_UNIT_S: f64 = 1.0e7;
+const SR3000_FULL_WELL_E: f64 = 190000.0;
+const SR3000_READ_NOISE_E: f64 = 50.0;
 
 impl Hidden {
     fn sets(&self) -> Vec<String> {
@@ -78,6 +88,12 @@ impl Hidden {
             Hidden::Psf(w) => vec![format!("sensor.psf.tail.weight={w}"), format!("sensor.psf.tail.weight_edge={}", 2.0 * w)],
             Hidden::Multipath(b) => vec![format!("sensor.multipath.enabled={}", b > 0), format!("sensor.multipath.bounces={}", b.max(1))],
             Hidden::Fpn(s, p) => vec![format!("sensor.fpn.offset_smooth_m={s}"), format!("sensor.fpn.offset_pixel_m={p}")],
+            Hidden::Noise(g, r) => vec![
+                format!("sensor.radiometry.electrons_per_count={}", SR3000_E_PER_COUNT * g),
+                format!("sensor.radiometry.electrons_per_unit_s={}", SR3000_E_PER_UNIT_S * g),
+                format!("sensor.saturation.full_well_e={}", SR3000_FULL_WELL_E * g),
+                format!("sensor.noise.read_noise_e={}", SR3000_READ_NOISE_E * r),
+            ],
             _ => Vec::new(),
         }
     }
@@ -95,6 +111,7 @@ impl Hidden {
             Hidden::Psf(w) => ("psf", w),
             Hidden::Multipath(b) => ("multipath", b as f64),
             Hidden::Fpn(..) => ("fpn", f64::NAN), // computed from the maps
+            Hidden::Noise(g, _) => ("noise", SR3000_E_PER_COUNT * g),
             Hidden::Drift(_) => return None,
         })
     }
@@ -102,6 +119,33 @@ impl Hidden {
     fn multipath(&self) -> bool {
         matches!(self, Hidden::Multipath(_))
     }
+
+    /// Static frames (several per pose) of the calibration wall, not the
+    /// T junction's route.
+    fn is_static(&self) -> bool {
+        matches!(self, Hidden::Noise(..))
+    }
+}
+
+/// Frames per pose of the static cases.
+const PER_POSE: usize = 4;
+/// Wall distances of the static cases (m): 1.25 m to 0.5 m.
+const WALL_AT: [f64; 5] = [0.75, 0.95, 1.15, 1.35, 1.5];
+
+/// The calibration wall (grey, albedo 0.2, filling the view), the camera
+/// standing still for [`PER_POSE`] frames at each of 5 distances.
+fn static_scene(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/calibration_wall.toml")).unwrap();
+    let head = &text[..text.find("[[trajectory.poses]]").unwrap()];
+    let mut t = head.to_string();
+    for x in WALL_AT {
+        for _ in 0..PER_POSE {
+            t += &format!("[[trajectory.poses]]\nposition = [{x}, 0.0, 0.0]\nlook_at = [2.0, 0.0, 0.0]\n\n");
+        }
+    }
+    let p = dir.join("static_wall.toml");
+    std::fs::write(&p, t).unwrap();
+    p
 }
 
 /// Renders the measured dataset: the starting profile plus the hidden
@@ -112,13 +156,14 @@ fn measured(dir: &Path, hidden: &[Hidden], seed: u64, multipath: bool) -> PathBu
     for h in hidden {
         sets.extend(h.sets());
     }
+    let is_static = hidden.iter().any(Hidden::is_static);
     render_dataset(
         &RenderOptions {
-            scene: scene(dir),
+            scene: if is_static { static_scene(dir) } else { scene(dir) },
             out: out.clone(),
             camera: "sr3000".into(),
             sets,
-            frames: Some(FRAMES),
+            frames: Some(if is_static { PER_POSE * WALL_AT.len() } else { FRAMES }),
             seed: Some(seed),
             previews: false,
             cancel: None,
@@ -161,6 +206,13 @@ fn measured(dir: &Path, hidden: &[Hidden], seed: u64, multipath: bool) -> PathBu
 
 fn diagnose_of(data: &Path, multipath: bool) -> Diagnosis {
     diagnose::run(&Options { measured: data.to_path_buf(), sets: start_sets(multipath), holdout: Holdout::Every(4), ..Options::default() })
+        .unwrap()
+}
+
+/// The static cases hold out every second frame: two of each pose's four,
+/// so that the held-out frames have a temporal spread of their own.
+fn diagnose_static(data: &Path) -> Diagnosis {
+    diagnose::run(&Options { measured: data.to_path_buf(), sets: start_sets(false), holdout: Holdout::Every(2), ..Options::default() })
         .unwrap()
 }
 
@@ -243,11 +295,19 @@ fn draw(c: usize, s: u64) -> Hidden {
         // (a change of 2 - 4 cm rms; below about 2 cm the held-out rms
         // cannot halve against the frames' 1.1 cm noise)
         7 => Hidden::Fpn(r.random_range(0.03..0.05), r.random_range(0.005..0.01)),
+        // an electron scale off by 1.5 - 2.5 times either way (the sr3000's
+        // 3 e-/count is assumed, notes), read noise 0.5 - 2 times the
+        // assumed 50 e-
+        8 => {
+            let g = if r.random::<bool>() { r.random_range(1.5..2.5) } else { 1.0 / r.random_range(1.5..2.5) };
+            Hidden::Noise(g, r.random_range(0.5..2.0))
+        }
         _ => unreachable!(),
     }
 }
 
-const CAUSES: [&str; 8] = ["range_offset", "wiggling", "vignetting", "emitter_pattern", "amplitude_bias", "psf", "multipath", "fpn"];
+const CAUSES: [&str; 9] =
+    ["range_offset", "wiggling", "vignetting", "emitter_pattern", "amplitude_bias", "psf", "multipath", "fpn", "noise"];
 
 #[test]
 fn hidden_effects_are_identified() {
@@ -266,7 +326,7 @@ fn hidden_effects_are_identified() {
             let dir = tempfile::tempdir().unwrap();
             let t0 = std::time::Instant::now();
             let data = measured(dir.path(), &[hidden], 100 + s, hidden.multipath());
-            let d = diagnose_of(&data, hidden.multipath());
+            let d = if hidden.is_static() { diagnose_static(&data) } else { diagnose_of(&data, hidden.multipath()) };
             let secs = t0.elapsed().as_secs_f64();
             match check(hidden, &d) {
                 Ok(line) => {
@@ -325,6 +385,19 @@ fn a_clean_camera_names_nothing() {
             assert!(!l.has_structure, "{k}: {l:?}");
         }
     }
+}
+
+#[test]
+fn a_clean_static_camera_names_no_noise() {
+    // the starting law itself (factors 1): the fit moves it by less than
+    // the noise cause's least change, and nothing else is named
+    let dir = tempfile::tempdir().unwrap();
+    let data = measured(dir.path(), &[Hidden::Noise(1.0, 1.0)], 310, false);
+    let d = diagnose_static(&data);
+    let noise: Vec<_> = d.candidates.iter().filter(|c| c.cause == "noise").collect();
+    println!("clean static: named {:?}; noise candidates {noise:?}", d.causes.iter().map(|c| &c.cause).collect::<Vec<_>>());
+    assert!(!noise.is_empty(), "the noise law was not fitted on static frames");
+    assert!(d.causes.is_empty(), "named {:?}", d.causes.iter().map(|c| (&c.cause, &c.parameters)).collect::<Vec<_>>());
 }
 
 #[test]
@@ -403,4 +476,18 @@ fn the_command_writes_its_files_the_same_each_time_and_render_takes_the_profile(
     let o = std::process::Command::new(exe).args(["diagnose", "--measured"]).arg(&data).arg("--out").arg(&foreign).output().unwrap();
     assert!(!o.status.success());
     assert_eq!(std::fs::read_dir(&foreign).unwrap().count(), 1);
+}
+
+#[test]
+fn a_folder_that_is_no_recording_is_refused_with_what_it_holds() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("notes.txt"), "mine").unwrap();
+    let e = diagnose::run(&Options { measured: dir.path().to_path_buf(), ..Options::default() }).unwrap_err().to_string();
+    println!("{e}");
+    assert!(e.contains("is not a recording: it holds notes.txt"), "{e}");
+    for kind in ["dataset.json", "MESA", "tofpipe-measured"] {
+        assert!(e.contains(kind), "{e}");
+    }
+    let e = diagnose::run(&Options { measured: dir.path().join("absent"), ..Options::default() }).unwrap_err().to_string();
+    assert!(e.contains("no such file or folder"), "{e}");
 }

@@ -7,9 +7,24 @@
 //! branch inside the main pipe and joins bends to their runs, exactly, with
 //! no tessellation. Intersections are computed in f64 (obvhs traverses in
 //! f32 and only orders candidates); hits are exact to f64 round-off.
+//!
+//! What the analytic primitives cannot express is tessellated by
+//! [`crate::deform`] into one-sided triangles facing the free space, owned
+//! by their run, bend or cap so labels stay those of the round pipes: rect
+//! ducts (exact flat walls; bends swept within 0.1 mm) and deformed round
+//! runs (within 0.05 mm of the displaced surface). Triangles clip nothing
+//! and are clipped by nothing, which is why such runs may not meet a
+//! junction ([`crate::network`]). Ideal round runs stay analytic cylinders,
+//! so scenes without the new keys give the same primitives, in the same
+//! order, as before.
+//!
+//! Albedo: [`SceneGeometry::albedo_at`] is a primitive's albedo, unless an
+//! albedo pattern of its run ([`crate::pattern`]) covers the point.
 
+use crate::deform;
 use crate::lanes::{F4, V4};
-use crate::network::{Network, NodeKind};
+use crate::network::{Network, NodeKind, Section};
+use crate::pattern::WallPatterns;
 use crate::quartic;
 use crate::scene::ObstacleKind;
 use crate::sensor::trig;
@@ -370,6 +385,8 @@ pub struct SceneGeometry {
     /// Every primitive as a candidate with lower bound 0 (for
     /// [`SceneGeometry::trace4`] on small scenes).
     all: Vec<(f64, u32)>,
+    /// Albedo patterns by run index; empty when no run has any.
+    patterns: Vec<Option<WallPatterns>>,
 }
 
 /// Padding of the bounds that [`SceneGeometry::cull`] tests (m): far above
@@ -427,37 +444,101 @@ impl RayPyramid {
 }
 
 impl SceneGeometry {
-    /// The analytic geometry of a network.
+    /// The geometry of a network: analytic primitives, and triangles where
+    /// a run is a rect duct or deformed ([`crate::deform`]).
     pub fn from_network(net: &Network) -> SceneGeometry {
         let mut prims = Vec::new();
+        let tri = |t: [DVec3; 3], albedo: f64, owner: Owner| Primitive {
+            shape: Shape::Triangle { a: t[0], b: t[1], c: t[2], two_sided: false },
+            albedo,
+            owner,
+            clip: Vec::new(),
+        };
         for (ri, r) in net.runs.iter().enumerate() {
             let (a, b) = r.cylinder_ends(&net.nodes);
             let len = (b - a).length();
-            if len > 1e-9 {
-                prims.push(Primitive {
+            if len <= 1e-9 {
+                continue;
+            }
+            match r.section {
+                Section::Round if r.deform.is_none() => prims.push(Primitive {
                     shape: Shape::Cylinder { a, u: r.dir, len, r: r.radius },
                     albedo: r.albedo,
                     owner: Owner::Run(ri),
                     clip: Vec::new(),
-                });
+                }),
+                Section::Round => {
+                    let (lo, hi) = (r.trim_from, r.length - r.trim_to);
+                    // The network checked the grid; recomputing gives the same.
+                    if let Some(g) = r.grid.clone().or_else(|| deform::grid(&r.deform, r.radius, lo, hi)) {
+                        let tris = deform::deformed_run_triangles(&r.frame(&net.nodes), &r.deform, r.radius, &g);
+                        prims.extend(tris.into_iter().map(|t| tri(t, r.albedo, Owner::Run(ri))));
+                    }
+                }
+                Section::Rect { width, height } => {
+                    let tris = deform::rect_run_triangles(a, r.dir, r.left, r.up, len, width, height);
+                    prims.extend(tris.into_iter().map(|t| tri(t, r.albedo, Owner::Run(ri))));
+                }
             }
         }
         for (ni, n) in net.nodes.iter().enumerate() {
             match &n.kind {
-                NodeKind::Bend(b) => prims.push(Primitive {
-                    shape: Shape::Torus { c: b.centre, n: b.normal, e1: b.e1, e2: b.e2, major: b.major, minor: b.minor, angle: b.angle },
-                    albedo: b.albedo,
-                    owner: Owner::Bend(ni),
-                    clip: Vec::new(),
-                }),
+                NodeKind::Bend(b) => match &b.rect {
+                    None => prims.push(Primitive {
+                        shape: Shape::Torus {
+                            c: b.centre,
+                            n: b.normal,
+                            e1: b.e1,
+                            e2: b.e2,
+                            major: b.major,
+                            minor: b.minor,
+                            angle: b.angle,
+                        },
+                        albedo: b.albedo,
+                        owner: Owner::Bend(ni),
+                        clip: Vec::new(),
+                    }),
+                    Some(sw) => {
+                        let steps = deform::rect_bend_steps(b.angle, b.major + sw.reach());
+                        let at = |i: usize| {
+                            let phi = b.angle * i as f64 / steps as f64;
+                            let (l, u) = sw.axes(b.e1, b.e2, b.normal, phi);
+                            deform::rect_corners(b.arc_point(phi), l, u, sw.width, sw.height)
+                        };
+                        for i in 0..steps {
+                            let (c0, c1) = (at(i), at(i + 1));
+                            let axis = b.arc_point(b.angle * (i as f64 + 0.5) / steps as f64);
+                            for k in 0..4 {
+                                let m = (k + 1) % 4;
+                                let mid = (c0[k] + c0[m] + c1[k] + c1[m]) * 0.25;
+                                for t in deform::quad([c0[k], c1[k], c1[m], c0[m]], axis - mid) {
+                                    prims.push(tri(t, b.albedo, Owner::Bend(ni)));
+                                }
+                            }
+                        }
+                    }
+                },
                 NodeKind::End { closed: true, albedo } => {
                     let r = &net.runs[n.runs[0]];
-                    prims.push(Primitive {
-                        shape: Shape::Disk { c: n.position, n: r.dir_from(ni), r: r.radius },
-                        albedo: *albedo,
-                        owner: Owner::Cap(ni),
-                        clip: Vec::new(),
-                    });
+                    let facing = r.dir_from(ni);
+                    match r.section {
+                        Section::Round if r.deform.is_none() => prims.push(Primitive {
+                            shape: Shape::Disk { c: n.position, n: facing, r: r.radius },
+                            albedo: *albedo,
+                            owner: Owner::Cap(ni),
+                            clip: Vec::new(),
+                        }),
+                        Section::Round => {
+                            let s = if r.from == ni { r.trim_from } else { r.length - r.trim_to };
+                            let around = r.grid.as_ref().map_or(256, |g| g.around);
+                            let ring = deform::ring(&r.frame(&net.nodes), &r.deform, r.radius, s, around);
+                            prims.extend(deform::fan(n.position, &ring, facing).into_iter().map(|t| tri(t, *albedo, Owner::Cap(ni))));
+                        }
+                        Section::Rect { width, height } => {
+                            let c = deform::rect_corners(n.position, r.left, r.up, width, height);
+                            prims.extend(deform::quad(c, facing).into_iter().map(|t| tri(t, *albedo, Owner::Cap(ni))));
+                        }
+                    }
                 }
                 _ => {}
             }
@@ -468,7 +549,7 @@ impl SceneGeometry {
                 ObstacleKind::Plate => Shape::Box { c: o.centre, axes: o.axes, half: o.half },
             };
             let mut p = Primitive { shape, albedo: o.albedo, owner: Owner::Obstacle(oi), clip: Vec::new() };
-            if o.kind == ObstacleKind::Plate {
+            if o.kind == ObstacleKind::Plate && net.runs[o.run].section == Section::Round {
                 // A plate's faces are disks of the pipe's radius; its rim is
                 // the pipe wall itself.
                 let r = net.runs[o.run].radius;
@@ -485,7 +566,28 @@ impl SceneGeometry {
             p.clip.clear();
             prims.push(p);
         }
-        Self::from_prims(prims)
+        let mut geom = Self::from_prims(prims);
+        if net.runs.iter().any(|r| r.patterns.is_some()) {
+            geom.patterns = net.runs.iter().map(|r| r.patterns.clone()).collect();
+        }
+        geom
+    }
+
+    /// The albedo at `point` on primitive `prim`: the primitive's own,
+    /// unless an albedo pattern of its run covers the point.
+    #[inline(always)]
+    pub fn albedo_at(&self, prim: usize, point: DVec3) -> f64 {
+        let p = &self.prims[prim];
+        if self.patterns.is_empty() {
+            return p.albedo;
+        }
+        match p.owner {
+            Owner::Run(r) => match self.patterns.get(r) {
+                Some(Some(w)) => w.albedo_at(point, p.albedo),
+                _ => p.albedo,
+            },
+            _ => p.albedo,
+        }
     }
 
     /// A triangle mesh (from [`crate::mesh::tessellate`]) as one-sided
@@ -542,7 +644,7 @@ impl SceneGeometry {
         let prims: Vec<Primitive> = order.iter().map(|&old| slots[old].take().expect("BVH order is a permutation")).collect();
         let bounds = prims.iter().map(|p| p.bounds()).map(|(lo, hi)| (lo - CULL_PAD_M, hi + CULL_PAD_M)).collect();
         let all = (0..prims.len() as u32).map(|i| (0.0, i)).collect();
-        SceneGeometry { prims, bvh, bounds, all }
+        SceneGeometry { prims, bvh, bounds, all, patterns: Vec::new() }
     }
 
     /// The closest visible hit of the ray on primitive `id` in

@@ -6,6 +6,9 @@
 //!   junctions, end caps, obstacles, in world coordinates.
 //! * [`geometry`]: analytic primitives (cylinder, torus section, disk, box)
 //!   in an obvhs BVH; the free space is the union of the pipe interiors.
+//! * [`deform`]: dents, bulges, ovality; tessellated deformed runs and
+//!   rectangular ducts.
+//! * [`pattern`]: albedo patterns on walls (cracks, corrosion, roots).
 //! * [`trajectory`]: camera poses along a route.
 //! * [`render`]: rays per pixel, radiometry of the camera's own emitter,
 //!   phasors at the modulation frequency.
@@ -16,6 +19,7 @@
 //! * [`output`]: a whole render into a dataset folder, atomically.
 //! * [`preview`]: colour-mapped PNG previews.
 
+pub mod deform;
 pub mod error;
 pub mod geometry;
 pub mod lanes;
@@ -25,6 +29,7 @@ pub mod multipath;
 pub mod network;
 pub mod outdir;
 pub mod output;
+pub mod pattern;
 pub mod preview;
 pub mod profile;
 pub mod quartic;

@@ -15,6 +15,12 @@
 //! are dropped, which cuts junction openings to within one facet. Every
 //! triangle faces into the free space (pipe walls and end caps inwards,
 //! obstacles outwards), as one-sided renderers need.
+//!
+//! Rect ducts and deformed runs are triangles in the geometry already
+//! ([`crate::deform`]) and are copied as they are: flat duct walls exactly,
+//! rect bends within 0.1 mm, deformed runs within 0.05 mm (both sides).
+//! Albedo patterns are not in the mesh: a triangle carries its primitive's
+//! constant albedo.
 
 use crate::error::{Result, SimError};
 use crate::geometry::{Owner, Primitive, SceneGeometry, Shape};
@@ -180,6 +186,17 @@ pub fn tessellate(net: &Network, segments: usize) -> Result<Mesh> {
     // diagonal's midpoint, by the two directions' sagittas added.
     mesh.sagitta_m = max_r * (1.0 - (dpsi / 2.0).cos()) + bend_in;
     mesh.bulge_m = bend_out;
+    // Triangles of the geometry itself (crate::deform): deformed runs lie
+    // within its tolerance of their surface on either side; rect bends'
+    // chords in front of the outer walls and behind the inner ones.
+    if net.runs.iter().any(|r| r.grid.is_some()) {
+        mesh.sagitta_m = mesh.sagitta_m.max(crate::deform::TESSELLATION_TOLERANCE_M);
+        mesh.bulge_m = mesh.bulge_m.max(crate::deform::TESSELLATION_TOLERANCE_M);
+    }
+    if net.nodes.iter().any(|n| matches!(&n.kind, crate::network::NodeKind::Bend(b) if b.rect.is_some())) {
+        mesh.sagitta_m = mesh.sagitta_m.max(crate::deform::RECT_BEND_CHORD_TOLERANCE_M);
+        mesh.bulge_m = mesh.bulge_m.max(crate::deform::RECT_BEND_CHORD_TOLERANCE_M);
+    }
     Ok(mesh)
 }
 

@@ -185,7 +185,7 @@ pub fn indirect_pixel(
             if let Some((h, (pb, pe, f, len))) = found[k]
                 && !blocked[k]
             {
-                add(geom.prims[h.prim].albedo * f / (pb + pe), d1 + len);
+                add(geom.albedo_at(h.prim, h.point) * f / (pb + pe), d1 + len);
             }
         }
         // BSDF sampling: the one-bounce term (MIS-weighted) by next-event
@@ -207,7 +207,7 @@ pub fn indirect_pixel(
         let blocked = geom.occluded4(cam, &V4::from_lanes(from_cam), SECONDARY_TMIN_M, reach);
         for k in 0..count {
             let Some(h) = hb.lane(k) else { continue };
-            let throughput = rho1 * geom.prims[h.prim].albedo;
+            let throughput = rho1 * geom.albedo_at(h.prim, h.point);
             let length = d1 + h.t;
             if let Some((cos_e, dist)) = lit[k]
                 && !blocked[k]
@@ -224,7 +224,7 @@ pub fn indirect_pixel(
             for _ in 1..p.bounces {
                 let dir = cosine_dir(n, rng.random(), rng.random());
                 let Some(hit) = geom.trace(x, dir, SECONDARY_TMIN_M, f64::INFINITY) else { break };
-                throughput *= geom.prims[hit.prim].albedo;
+                throughput *= geom.albedo_at(hit.prim, hit.point);
                 length += hit.t;
                 (x, n) = (hit.point, hit.normal);
                 let to_cam = cam - x;

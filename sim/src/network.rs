@@ -14,9 +14,25 @@
 //! Bends: at a degree-2 node where the direction changes by alpha, both runs
 //! are shortened by the tangent length `R tan(alpha / 2)` and a torus
 //! section of major radius `R` (the bend radius, on the axis) joins them.
+//!
+//! Sections ([`Section`]): round pipes, and rectangular ducts (the 500 x 600
+//! mm duct of the laser-ring paper section 6.3). A rect duct's rectangle is
+//! centred on the axis, `width` along the pipe frame's left, `height` along
+//! its up ([`Run::left`], [`Run::up`]). Rect ducts may end open or closed,
+//! join rect ducts of the same size straight on or in a bend whose sweep
+//! keeps the rectangle's axes those of the next duct; they may not meet a
+//! junction or a round pipe (refused with the pipe's `shape` line).
+//!
+//! Deformations ([`crate::deform`]): dents, bulges and ovality of round
+//! pipes. A deformed pipe may not meet a junction; an oval one not a bend
+//! either (its section would not match the torus); dents and bulges must
+//! lie on the straight part of the pipe, so its ends stay round (or
+//! elliptical) where it meets the next piece.
 
+use crate::deform::{self, Deform, Patch, RunFrame};
 use crate::error::{Result, SimError};
-use crate::scene::{EndKind, ObstacleKind, Scene};
+use crate::pattern::{Pattern, Perimeter, WallPatterns};
+use crate::scene::{EndKind, ObstacleKind, PipeShape, Scene};
 use glam::DVec3;
 use std::collections::HashMap;
 use tofpipe_core::dataset::LandmarkKind;
@@ -32,11 +48,26 @@ pub const MIN_BRANCH_ANGLE_DEG: f64 = 30.0;
 /// Direction changes below this at a degree-2 node need no bend.
 pub const BEND_MIN_DEG: f64 = 0.5;
 
+/// The cross-section of a run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Section {
+    /// Circular, of the run's `radius` (and its [`Run::deform`]).
+    Round,
+    /// Rectangular, `width` along the pipe frame's left, `height` along its
+    /// up (m), centred on the axis.
+    Rect { width: f64, height: f64 },
+}
+
 #[derive(Debug, Clone)]
 pub struct Run {
     pub id: String,
     pub from: usize,
     pub to: usize,
+    /// Round pipes: the nominal radius. Rect ducts: the inscribed radius
+    /// `min(width, height) / 2`, the largest circle about the axis inside
+    /// the free space, so the checks that the camera or an obstacle lies
+    /// inside a pipe stay on the safe side, and the truth's pipe axis
+    /// (`FrameTruth::pipe_axis.r`) is that circle's.
     pub radius: f64,
     pub albedo: f64,
     /// Unit direction from `from` to `to`.
@@ -49,6 +80,20 @@ pub struct Run {
     /// Down in the pipe's cross-section (world -z made perpendicular to the
     /// axis), for obstacles resting on the bottom; `None` for vertical runs.
     pub down: Option<DVec3>,
+    /// The pipe frame's left and up (unit, perpendicular to `dir`), seen
+    /// looking from `from` to `to`: up is `-down` (world up made
+    /// perpendicular to the axis; for vertical runs world +x made
+    /// perpendicular), left = up x dir. Azimuths (dents, patterns) are
+    /// measured from left towards up, as in the project's pipe frame.
+    pub left: DVec3,
+    pub up: DVec3,
+    pub section: Section,
+    /// Deformations (round pipes; empty for an ideal cylinder).
+    pub deform: Deform,
+    /// The tessellation grid of a deformed run ([`deform::grid`]).
+    pub grid: Option<deform::Grid>,
+    /// Albedo patterns on the wall, `None` without any.
+    pub patterns: Option<WallPatterns>,
 }
 
 impl Run {
@@ -67,6 +112,56 @@ impl Run {
     /// Direction of this run pointing away from `node`.
     pub fn dir_from(&self, node: usize) -> DVec3 {
         if self.from == node { self.dir } else { -self.dir }
+    }
+
+    /// The cross-section frame, with origin at the `from` node.
+    pub fn frame(&self, nodes: &[Node]) -> RunFrame {
+        RunFrame { origin: nodes[self.from].position, dir: self.dir, left: self.left, up: self.up }
+    }
+
+    /// Radius of the largest circle about the axis that stays inside the
+    /// free space everywhere along the run (a lower bound where dents
+    /// overlap): the inscribed radius of a rect duct, the minor semi-axis
+    /// less the deepest dents of a deformed pipe.
+    pub fn inscribed_radius(&self) -> f64 {
+        match self.section {
+            Section::Rect { .. } => self.radius,
+            Section::Round => self.deform.semi_axes(self.radius).1 - self.deform.dents.iter().map(|d| d.amount_m).sum::<f64>(),
+        }
+    }
+
+    /// Whether the run is an ideal circular cylinder (an analytic primitive).
+    pub fn is_cylinder(&self) -> bool {
+        self.section == Section::Round && self.deform.is_none()
+    }
+
+    /// Distance from the axis to the wall at azimuth `theta` (rad, the pipe
+    /// frame) and `s` m from the `from` node: the deformed circle
+    /// ([`Deform::radius`]) or where the ray from the axis at `theta` meets
+    /// the rectangle.
+    pub fn wall_distance(&self, theta: f64, s: f64) -> f64 {
+        match self.section {
+            Section::Round => self.deform.radius(self.radius, theta, s),
+            Section::Rect { width, height } => {
+                let (sn, cs) = theta.sin_cos();
+                let tx = if cs != 0.0 { width / 2.0 / cs.abs() } else { f64::INFINITY };
+                let ty = if sn != 0.0 { height / 2.0 / sn.abs() } else { f64::INFINITY };
+                tx.min(ty)
+            }
+        }
+    }
+
+    /// The cross-section `s` m from the `from` node as `n` points in the
+    /// pipe frame's (left, up) coordinates (m), azimuths `2 pi k / n`
+    /// (a rect duct's corners are not among them unless they fall on one).
+    pub fn cross_section(&self, s: f64, n: usize) -> Vec<[f64; 2]> {
+        (0..n)
+            .map(|k| {
+                let theta = std::f64::consts::TAU * k as f64 / n as f64;
+                let r = self.wall_distance(theta, s);
+                [r * theta.cos(), r * theta.sin()]
+            })
+            .collect()
     }
 }
 
@@ -96,6 +191,35 @@ pub struct Bend {
     /// The run entering (ends at the node) and leaving (starts there), as
     /// oriented by `e2`.
     pub runs: [usize; 2],
+    /// Rect ducts: the section swept along the arc, `None` for a torus.
+    pub rect: Option<RectSweep>,
+}
+
+/// A rectangle swept along a bend's arc: at arc angle `phi` its left is
+/// `left[0] e_r(phi) + left[1] n` and its up `up[0] e_r(phi) + up[1] n`,
+/// with `e_r(phi) = cos phi e1 + sin phi e2` (the incoming duct's left and
+/// up in the bend's `(e1, normal)` components).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RectSweep {
+    pub width: f64,
+    pub height: f64,
+    pub left: [f64; 2],
+    pub up: [f64; 2],
+}
+
+impl RectSweep {
+    /// Left and up of the rectangle at arc angle `phi` of a bend with
+    /// in-plane axes `e1`, `e2` and normal `n`.
+    pub fn axes(&self, e1: DVec3, e2: DVec3, n: DVec3, phi: f64) -> (DVec3, DVec3) {
+        let er = phi.cos() * e1 + phi.sin() * e2;
+        (er * self.left[0] + n * self.left[1], er * self.up[0] + n * self.up[1])
+    }
+
+    /// Largest in-plane reach of the rectangle from the axis, towards or
+    /// away from the bend centre.
+    pub fn reach(&self) -> f64 {
+        self.left[0].abs() * self.width / 2.0 + self.up[0].abs() * self.height / 2.0
+    }
 }
 
 impl Bend {
@@ -248,7 +372,47 @@ impl Network {
                     format!("pipe {id:?} has zero length: nodes {:?} and {:?} are at the same position", p.from.get_ref(), p.to.get_ref()),
                 ));
             }
-            let diameter = p.diameter_m.as_ref().map(|s| *s.get_ref()).unwrap_or(*d.diameter_m.get_ref());
+            let shape = p.shape.as_ref().map(|s| *s.get_ref()).unwrap_or_default();
+            let pi = runs.len();
+            let section = match shape {
+                PipeShape::Round => {
+                    for (key, v) in [("width_m", &p.width_m), ("height_m", &p.height_m)] {
+                        if let Some(v) = v {
+                            return Err(err(
+                                v.span(),
+                                format!("pipes[{pi}].{key}: applies to shape = \"rect\"; a round pipe takes diameter_m"),
+                            ));
+                        }
+                    }
+                    Section::Round
+                }
+                PipeShape::Rect => {
+                    if let Some(v) = &p.diameter_m {
+                        return Err(err(
+                            v.span(),
+                            format!("pipes[{pi}].diameter_m: applies to round pipes; a rect duct takes width_m and height_m"),
+                        ));
+                    }
+                    let mut wh = [0.0; 2];
+                    for (k, (key, v)) in [("width_m", &p.width_m), ("height_m", &p.height_m)].into_iter().enumerate() {
+                        let v = v.as_ref().ok_or_else(|| {
+                            scene.field_err(
+                                &format!("pipes[{pi}].shape"),
+                                format!("pipes[{pi}].{key}: pipe {id:?} has shape = \"rect\" and needs {key}"),
+                            )
+                        })?;
+                        if !(v.get_ref().is_finite() && *v.get_ref() > 0.0) {
+                            return Err(err(v.span(), format!("pipes[{pi}].{key} = {}: must be positive (m)", v.get_ref())));
+                        }
+                        wh[k] = *v.get_ref();
+                    }
+                    Section::Rect { width: wh[0], height: wh[1] }
+                }
+            };
+            let diameter = match section {
+                Section::Round => p.diameter_m.as_ref().map(|s| *s.get_ref()).unwrap_or(*d.diameter_m.get_ref()),
+                Section::Rect { width, height } => width.min(height),
+            };
             if !(diameter.is_finite() && diameter > 0.0) {
                 let span = p.diameter_m.as_ref().map(|s| s.span()).unwrap_or(p.id.span());
                 return Err(err(span, format!("pipe {id:?}: diameter_m = {diameter}: must be a positive diameter in metres")));
@@ -263,9 +427,34 @@ impl Network {
             let dir = delta / length;
             let down_raw = DVec3::NEG_Z - dir * dir.dot(DVec3::NEG_Z);
             let down = (down_raw.length() > 0.1).then(|| down_raw.normalize());
+            let up = match down {
+                Some(dn) => -dn,
+                None => (DVec3::X - dir * dir.dot(DVec3::X)).normalize(),
+            };
+            let left = up.cross(dir).normalize();
             nodes[from].runs.push(runs.len());
             nodes[to].runs.push(runs.len());
-            runs.push(Run { id, from, to, radius: diameter / 2.0, albedo, dir, length, trim_from: 0.0, trim_to: 0.0, down });
+            runs.push(Run {
+                id,
+                from,
+                to,
+                radius: diameter / 2.0,
+                albedo,
+                dir,
+                length,
+                trim_from: 0.0,
+                trim_to: 0.0,
+                down,
+                left,
+                up,
+                section,
+                deform: Deform::default(),
+                grid: None,
+                patterns: None,
+            });
+        }
+        for (pi, p) in f.pipes.iter().enumerate() {
+            runs[pi].deform = deform_of(scene, pi, p.get_ref(), &runs[pi])?;
         }
 
         // Node kinds.
@@ -294,9 +483,29 @@ impl Network {
                     let d_in = -runs[r0].dir_from(ni);
                     let d_out = runs[r1].dir_from(ni);
                     let angle = angle_between(d_in, d_out);
+                    if let Some(rect) = [r0, r1].into_iter().find(|&r| runs[r].section != Section::Round)
+                        && runs[r0].section != runs[r1].section
+                    {
+                        return Err(shape_err(
+                            scene,
+                            rect,
+                            format!(
+                                "node {id:?} joins pipes {:?} and {:?} of different sections: a rect duct joins only a rect duct of the same width and height",
+                                runs[r0].id, runs[r1].id
+                            ),
+                        ));
+                    }
                     if angle.to_degrees() < BEND_MIN_DEG {
                         NodeKind::Straight
                     } else {
+                        for &r in &[r0, r1] {
+                            if runs[r].deform.ovality > 0.0 {
+                                return Err(scene.field_err(
+                                    &format!("pipes[{r}].ovality"),
+                                    format!("pipes[{r}].ovality: pipe {:?} meets the bend at node {id:?}, whose torus is round; an oval pipe may end or join straight on only", runs[r].id),
+                                ));
+                            }
+                        }
                         if (runs[r0].radius - runs[r1].radius).abs() > 1e-9 {
                             return Err(err(
                                 spec.id.span(),
@@ -318,6 +527,39 @@ impl Network {
                             None => (*d.bend_radius_m.get_ref(), d.bend_radius_m.span()),
                         };
                         let minor = runs[r0].radius;
+                        let normal = d_in.cross(d_out).normalize();
+                        let turn = normal.cross(d_in).normalize();
+                        let rect = match runs[r0].section {
+                            Section::Round => None,
+                            Section::Rect { width, height } => {
+                                let (l, u) = (runs[r0].left, runs[r0].up);
+                                let sweep =
+                                    RectSweep { width, height, left: [l.dot(-turn), l.dot(normal)], up: [u.dot(-turn), u.dot(normal)] };
+                                // The sweep must arrive with the next duct's axes
+                                // (either sign: the rectangle is symmetric).
+                                let (_, up_end) = sweep.axes(-turn, d_in, normal, angle);
+                                if (up_end.dot(runs[r1].up).abs() - 1.0).abs() > 1e-6 {
+                                    return Err(shape_err(
+                                        scene,
+                                        r1,
+                                        format!(
+                                            "bend at node {id:?} would twist rect duct {:?} into {:?}: only bends in a plane that holds the ducts' up or left direction are supported",
+                                            runs[r0].id, runs[r1].id
+                                        ),
+                                    ));
+                                }
+                                let reach = sweep.reach();
+                                if !(major.is_finite() && major > reach * 1.0001) {
+                                    return Err(err(
+                                        if rspan.end == 0 { spec.id.span() } else { rspan },
+                                        format!(
+                                            "bend at node {id:?}: bend_radius_m = {major} must exceed the rect duct's half-extent {reach:.4} m in the bend plane"
+                                        ),
+                                    ));
+                                }
+                                Some(sweep)
+                            }
+                        };
                         if !(major.is_finite() && major > minor * 1.0001) {
                             return Err(err(
                                 if rspan.end == 0 { spec.id.span() } else { rspan },
@@ -325,8 +567,6 @@ impl Network {
                             ));
                         }
                         let tangent = major * (angle / 2.0).tan();
-                        let normal = d_in.cross(d_out).normalize();
-                        let turn = normal.cross(d_in).normalize();
                         let start = nodes[ni].position - d_in * tangent;
                         NodeKind::Bend(Bend {
                             centre: start + turn * major,
@@ -340,6 +580,7 @@ impl Network {
                             turn,
                             albedo: runs[r0].albedo,
                             runs: [r0, r1],
+                            rect,
                         })
                     }
                 }
@@ -362,6 +603,24 @@ impl Network {
                         ));
                     }
                     let (ma, mb, br) = (node_runs[a], node_runs[b], node_runs[c]);
+                    for &r in &node_runs {
+                        if runs[r].section != Section::Round {
+                            return Err(shape_err(
+                                scene,
+                                r,
+                                format!("junction at node {id:?}: rect duct {:?} cannot meet a junction; only round pipes can", runs[r].id),
+                            ));
+                        }
+                        if !runs[r].deform.is_none() {
+                            return Err(err(
+                                f.pipes[r].get_ref().id.span(),
+                                format!(
+                                    "pipe {:?} meets the junction at node {id:?}: dents, bulges and ovality need a pipe that meets no junction",
+                                    runs[r].id
+                                ),
+                            ));
+                        }
+                    }
                     if (runs[ma].radius - runs[mb].radius).abs() > 1e-9 || runs[br].radius > runs[ma].radius + 1e-9 {
                         return Err(err(
                             spec.id.span(),
@@ -418,6 +677,57 @@ impl Network {
             }
         }
 
+        for (ri, p) in f.pipes.iter().enumerate() {
+            let p = p.get_ref();
+            let r = &runs[ri];
+            let (lo, hi) = (r.trim_from, r.length - r.trim_to);
+            for (what, list) in [("dents", &r.deform.dents), ("bulges", &r.deform.bulges)] {
+                for (k, patch) in list.iter().enumerate() {
+                    let (a, b) = patch.extent();
+                    if a < lo - 1e-9 || b > hi + 1e-9 {
+                        return Err(scene.field_err(
+                            &format!("pipes[{ri}].{what}[{k}].at_m"),
+                            format!(
+                                "pipes[{ri}].{what}[{k}].at_m = {}: it spans {a:.3}..{b:.3} m, outside the straight part of pipe {:?}, {lo:.3}..{hi:.3} m from its `from` node",
+                                patch.at_m, r.id
+                            ),
+                        ));
+                    }
+                }
+            }
+            if !r.is_cylinder() && r.section == Section::Round {
+                let g = deform::grid(&r.deform, r.radius, lo, hi).ok_or_else(|| {
+                    scene.field_err(
+                        &format!("pipes[{ri}].dents"),
+                        format!(
+                            "pipe {:?}: its deformations are too sharp to tessellate within {} m (more than {} x {} vertices); widen or lengthen them",
+                            r.id,
+                            deform::TESSELLATION_TOLERANCE_M,
+                            deform::MAX_AROUND_STEPS,
+                            deform::MAX_RINGS
+                        ),
+                    )
+                })?;
+                runs[ri].grid = Some(g);
+            }
+            if !p.patterns.is_empty() {
+                let r = &runs[ri];
+                let per = match r.section {
+                    Section::Round => Perimeter::Round { radius: r.radius },
+                    Section::Rect { width, height } => Perimeter::Rect { width, height },
+                };
+                let mut pats = Vec::new();
+                for (k, ps) in p.patterns.iter().enumerate() {
+                    let pat = Pattern::from_spec(ps.get_ref(), per, r.length).map_err(|(key, m)| {
+                        scene.field_err(&format!("pipes[{ri}].patterns[{k}].{key}"), format!("pipes[{ri}].patterns[{k}].{m}"))
+                    })?;
+                    pats.push(pat);
+                }
+                let frame = r.frame(&nodes);
+                runs[ri].patterns = Some(WallPatterns { frame, perimeter: per, patterns: pats });
+            }
+        }
+
         let mut net = Network { nodes, runs, obstacles: Vec::new(), node_index, run_index };
         for o in &f.obstacles {
             let ob = net.build_obstacle(scene, o.get_ref())?;
@@ -466,7 +776,19 @@ impl Network {
         let (a, _) = run.cylinder_ends(&self.nodes);
         let usable = run.length - run.trim_from - run.trim_to;
         let r = run.radius;
+        if run.deform.ovality > 0.0 {
+            return Err(err(o.pipe.span(), format!("obstacle {id:?}: pipe {:?} is oval; obstacles need a round or rect section", run.id)));
+        }
+        let rect = match run.section {
+            Section::Rect { width, height } => Some((width, height)),
+            Section::Round => None,
+        };
         let (axes, half, centre_lat, centre_up, size_m) = match o.kind {
+            ObstacleKind::Plate if rect.is_some() => {
+                let (w, h) = rect.unwrap_or_default();
+                let across = run.dir.cross(run.up).normalize();
+                ([run.dir, across, run.up], [size[0] / 2.0, w / 2.0, h / 2.0], 0.0, 0.0, [size[0], w, h])
+            }
             ObstacleKind::Plate => {
                 let down = run.down.unwrap_or_else(|| run.dir.any_orthonormal_vector());
                 let across = run.dir.cross(-down).normalize();
@@ -487,29 +809,56 @@ impl Network {
                 let lat = |sa: f64, sw: f64| off + (along * (sa * l / 2.0) + across * (sw * w / 2.0)).dot(across0);
                 let max_lat =
                     [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)].iter().map(|&(sa, sw)| lat(sa, sw).abs()).fold(0.0, f64::max);
-                if max_lat >= r {
-                    return Err(err(
-                        o.size_m.span(),
-                        format!(
-                            "obstacle {id:?} does not fit in pipe {:?}: its footprint reaches {max_lat:.3} m from the axis, the pipe radius is {r:.3} m",
-                            run.id
-                        ),
-                    ));
+                if let Some((rw, rh)) = rect {
+                    if max_lat >= rw / 2.0 {
+                        return Err(err(
+                            o.size_m.span(),
+                            format!(
+                                "obstacle {id:?} does not fit in rect duct {:?}: its footprint reaches {max_lat:.3} m from the axis, the duct's half-width is {:.3} m",
+                                run.id,
+                                rw / 2.0
+                            ),
+                        ));
+                    }
+                    let bottom = -rh / 2.0 + o.elevation_m.as_ref().map(|e| *e.get_ref()).unwrap_or(0.0);
+                    if bottom + h > rh / 2.0 + 1e-12 {
+                        let span = o.elevation_m.as_ref().map(|e| e.span()).unwrap_or(o.size_m.span());
+                        return Err(err(
+                            span,
+                            format!(
+                                "obstacle {id:?} does not fit in rect duct {:?}: its top lies {:.3} m above the axis, the duct's half-height is {:.3} m",
+                                run.id,
+                                bottom + h,
+                                rh / 2.0
+                            ),
+                        ));
+                    }
+                    ([along, across, up], [l / 2.0, w / 2.0, h / 2.0], off, bottom + h / 2.0, [l, w, h])
+                } else {
+                    if max_lat >= r {
+                        return Err(err(
+                            o.size_m.span(),
+                            format!(
+                                "obstacle {id:?} does not fit in pipe {:?}: its footprint reaches {max_lat:.3} m from the axis, the pipe radius is {r:.3} m",
+                                run.id
+                            ),
+                        ));
+                    }
+                    let bottom = -(r * r - max_lat * max_lat).sqrt() + o.elevation_m.as_ref().map(|e| *e.get_ref()).unwrap_or(0.0);
+                    let top = bottom + h;
+                    if top * top + max_lat * max_lat > r * r + 1e-12 {
+                        let span = o.elevation_m.as_ref().map(|e| e.span()).unwrap_or(o.size_m.span());
+                        return Err(err(
+                            span,
+                            format!(
+                                "obstacle {id:?} does not fit in pipe {:?}: its top corners lie {:.3} m from the axis, the pipe radius is {r:.3} m",
+                                run.id,
+                                (top * top + max_lat * max_lat).sqrt()
+                            ),
+                        ));
+                    }
+                    ([along, across, up], [l / 2.0, w / 2.0, h / 2.0], off, bottom + h / 2.0, [l, w, h])
                 }
-                let bottom = -(r * r - max_lat * max_lat).sqrt() + o.elevation_m.as_ref().map(|e| *e.get_ref()).unwrap_or(0.0);
-                let top = bottom + h;
-                if top * top + max_lat * max_lat > r * r + 1e-12 {
-                    let span = o.elevation_m.as_ref().map(|e| e.span()).unwrap_or(o.size_m.span());
-                    return Err(err(
-                        span,
-                        format!(
-                            "obstacle {id:?} does not fit in pipe {:?}: its top corners lie {:.3} m from the axis, the pipe radius is {r:.3} m",
-                            run.id,
-                            (top * top + max_lat * max_lat).sqrt()
-                        ),
-                    ));
-                }
-                ([along, across, up], [l / 2.0, w / 2.0, h / 2.0], off, bottom + h / 2.0, [l, w, h])
             }
         };
         // Along-axis extent of the (possibly yawed) box.
@@ -560,6 +909,96 @@ impl Network {
         }
         out
     }
+}
+
+/// An input error about run `r`'s `shape` key (or its table where the key
+/// is not written).
+fn shape_err(scene: &Scene, r: usize, message: String) -> SimError {
+    scene.field_err(&format!("pipes[{r}].shape"), message)
+}
+
+/// Largest dent depth or bulge height, as a fraction of the radius: deeper
+/// ones would fold the wall onto the axis region the camera rides in
+/// (assumed, the profiler contract's validity range).
+pub const MAX_DENT_FRACTION: f64 = 0.5;
+/// Ovality must stay below this: the minor semi-axis is `R (1 - o/2)`.
+pub const MAX_OVALITY: f64 = 0.5;
+
+/// The deformations of pipe `pi`, validated (all but their position along
+/// the pipe, which needs the bends' trims).
+fn deform_of(scene: &Scene, pi: usize, p: &crate::scene::PipeSpec, run: &Run) -> Result<Deform> {
+    let fe = |key: &str, m: String| scene.field_err(&format!("pipes[{pi}].{key}"), format!("pipes[{pi}].{key}{m}"));
+    if let Section::Rect { .. } = run.section {
+        for (key, there) in [
+            ("dents", !p.dents.is_empty()),
+            ("bulges", !p.bulges.is_empty()),
+            ("ovality", p.ovality.is_some()),
+            ("ovality_axis_deg", p.ovality_axis_deg.is_some()),
+        ] {
+            if there {
+                return Err(fe(key, format!(": dents, bulges and ovality apply to round pipes; pipe {:?} has shape = \"rect\"", run.id)));
+            }
+        }
+        return Ok(Deform::default());
+    }
+    let r = run.radius;
+    let mut out = Deform::default();
+    for (what, amount_key, list) in [
+        (
+            "dents",
+            "depth_m",
+            p.dents
+                .iter()
+                .map(|d| (d.get_ref().at_m, d.get_ref().azimuth_deg, d.get_ref().depth_m, d.get_ref().width_deg, d.get_ref().length_m))
+                .collect::<Vec<_>>(),
+        ),
+        (
+            "bulges",
+            "height_m",
+            p.bulges
+                .iter()
+                .map(|d| (d.get_ref().at_m, d.get_ref().azimuth_deg, d.get_ref().height_m, d.get_ref().width_deg, d.get_ref().length_m))
+                .collect(),
+        ),
+    ] {
+        for (k, (at, az, amount, width, length)) in list.into_iter().enumerate() {
+            let key = |name: &str| format!("{what}[{k}].{name}");
+            if !(amount > 0.0 && amount < MAX_DENT_FRACTION * r) {
+                return Err(fe(
+                    &key(amount_key),
+                    format!(" = {amount}: must be positive and less than half the pipe radius ({} m)", MAX_DENT_FRACTION * r),
+                ));
+            }
+            if !(width > 0.0 && width <= 180.0) {
+                return Err(fe(&key("width_deg"), format!(" = {width}: must lie in (0, 180] degrees")));
+            }
+            if length <= 0.0 {
+                return Err(fe(&key("length_m"), format!(" = {length}: must be positive (m)")));
+            }
+            let patch = Patch {
+                at_m: at,
+                azimuth_rad: az.to_radians(),
+                amount_m: amount,
+                half_width_rad: (width / 2.0).to_radians(),
+                half_length_m: length / 2.0,
+            };
+            if what == "dents" { out.dents.push(patch) } else { out.bulges.push(patch) }
+        }
+    }
+    if let Some(o) = &p.ovality {
+        let o = *o.get_ref();
+        if !(0.0..MAX_OVALITY).contains(&o) {
+            return Err(fe("ovality", format!(" = {o}: must lie in [0, {MAX_OVALITY})")));
+        }
+        out.ovality = o;
+    }
+    if let Some(a) = &p.ovality_axis_deg {
+        if p.ovality.is_none() {
+            return Err(fe("ovality_axis_deg", ": applies with `ovality`".into()));
+        }
+        out.ovality_axis_rad = a.get_ref().to_radians();
+    }
+    Ok(out)
 }
 
 fn known(nodes: &[toml::Spanned<crate::scene::NodeSpec>]) -> String {

@@ -6,7 +6,7 @@
 //!
 //! - `DIR` is replaced only if it does not exist, is an empty folder, or is
 //!   a tofpipe dataset (its `dataset.json` reads as format
-//!   `tofpipe-dataset` of a version this build reads) holding nothing but
+//!   `tofpipe-dataset`, or `tofpipe-ring-dataset`, of a version this build reads) holding nothing but
 //!   the files that dataset lists (`dataset.json`, `scene.toml`, its frames, their
 //!   previews). Anything else is an error that says what is there; nothing
 //!   is deleted.
@@ -223,15 +223,25 @@ fn replaceable(out: &Path) -> Result<Option<Vec<PathBuf>>> {
             if entries.len() > LIST_MAX { ", ..." } else { "" }
         ));
     }
-    let ds = match Dataset::open(out) {
-        Ok(ds) => ds,
-        Err(e) => return refuse(format!("holds a dataset.json that tofpipe cannot read as its own ({e}); nothing was replaced")),
-    };
     let mut files: Vec<PathBuf> = vec![PathBuf::from("dataset.json"), PathBuf::from(tofpipe_core::dataset::SCENE_FILE)];
-    for f in &ds.meta.frames {
-        files.push(PathBuf::from(&f.file));
-        files.push(PathBuf::from(format!("preview/{:06}_range.png", f.index)));
-        files.push(PathBuf::from(format!("preview/{:06}_amplitude.png", f.index)));
+    match Dataset::open(out) {
+        Ok(ds) => {
+            for f in &ds.meta.frames {
+                files.push(PathBuf::from(&f.file));
+                files.push(PathBuf::from(format!("preview/{:06}_range.png", f.index)));
+                files.push(PathBuf::from(format!("preview/{:06}_amplitude.png", f.index)));
+            }
+        }
+        // A ring dataset (crate::ring::output) is one of tofpipe's own too.
+        Err(e) => match tofpipe_core::ring::dataset::RingDataset::open(out) {
+            Ok(ds) => {
+                for f in &ds.meta.frames {
+                    files.push(PathBuf::from(&f.file));
+                    files.extend(crate::ring::output::preview_files(f.index).map(PathBuf::from));
+                }
+            }
+            Err(_) => return refuse(format!("holds a dataset.json that tofpipe cannot read as its own ({e}); nothing was replaced")),
+        },
     }
     let foreign = foreign_files(out, &|rel: &Path| files.iter().any(|f| f == rel))?;
     if !foreign.is_empty() {

@@ -217,7 +217,7 @@ unsafe fn assume_written<T>(v: Vec<MaybeUninit<T>>) -> Vec<T> {
 #[inline(always)]
 fn direct4(geom: &SceneGeometry, h: &Hits4, d: &V4, i0: f64, modulation_hz: f64) -> (M4, F4, F4, F4) {
     let hit = M4(lanes(|k| if h.prim[k] != Hits4::NONE { u64::MAX } else { 0 }));
-    let rho = F4(lanes(|k| if h.prim[k] != Hits4::NONE { geom.prims[h.prim[k] as usize].albedo } else { 0.0 }));
+    let rho = F4(lanes(|k| if h.prim[k] != Hits4::NONE { geom.albedo_at(h.prim[k] as usize, h.point.lane(k)) } else { 0.0 }));
     let minus_d = V4 { x: -d.x, y: -d.y, z: -d.z };
     let cos = h.normal.dot4(&minus_d).max(F4::splat(0.0));
     let a = rho * i0 * cos / (h.t * h.t);
@@ -774,7 +774,7 @@ impl Renderer {
         indirect: &mut [f64; 3],
         with_direct: bool,
     ) {
-        let rho = self.geom.prims[hit.prim].albedo;
+        let rho = self.geom.albedo_at(hit.prim, hit.point);
         if with_direct {
             let cos = hit.normal.dot(-d).max(0.0);
             let a = rho * self.profile.emitter.intensity * cos / (hit.t * hit.t);

@@ -27,6 +27,14 @@
 //! to = "b"
 //! # diameter_m = 0.40, albedo = 0.5
 //!
+//! # shape = "round"             # or "rect", with width_m, height_m (m)
+//! # ovality = 0.0, ovality_axis_deg = 0.0   # round: elliptical section
+//! # [[pipes.dents]]  at_m, azimuth_deg, depth_m, width_deg, length_m
+//! # [[pipes.bulges]] at_m, azimuth_deg, height_m, width_deg, length_m
+//! # [[pipes.patterns]] kind = "crack" | "corrosion" | "roots" | "dark_branch",
+//! #   albedo, at_m, azimuth_deg, and per kind end_at_m, end_azimuth_deg,
+//! #   width_m, length_m, radius_m, seed, branches, count (crate::pattern)
+//!
 //! [[obstacles]]
 //! id = "box"
 //! pipe = "main"
@@ -48,6 +56,14 @@
 //! pitch_deg = 0.0
 //! # or, instead of a route: [[trajectory.poses]] position = [..], look_at = [..]
 //! ```
+//!
+//! The pipe keys `shape`, `width_m`, `height_m`, `ovality`,
+//! `ovality_axis_deg` and the tables `dents`, `bulges`, `patterns` are
+//! optional and additive (the format stays version 1): rect ducts
+//! ([`crate::network::Section`]), deformations ([`crate::deform`]) and
+//! albedo patterns ([`crate::pattern`]), for the laser-ring profiler (the
+//! laser-ring paper section 6.3). `docs/scene-format.md` has what each
+//! supports.
 //!
 //! ## Ranges
 //!
@@ -91,6 +107,31 @@ pub const LIMITS: &[Limit] = &[
     Limit::new("nodes[].bend_radius_m", 0.01, 1000.0, "m"),
     Limit::new("pipes[].diameter_m", 0.02, 1000.0, "m"),
     Limit::new("pipes[].albedo", 0.0, 1.0, ""),
+    Limit::new("pipes[].width_m", 0.02, 1000.0, "m"),
+    Limit::new("pipes[].height_m", 0.02, 1000.0, "m"),
+    Limit::new("pipes[].ovality", 0.0, 0.5, ""),
+    Limit::new("pipes[].ovality_axis_deg", -180.0, 180.0, "degrees"),
+    Limit::new("pipes[].dents[].at_m", 0.0, 2e4, "m"),
+    Limit::new("pipes[].dents[].azimuth_deg", -360.0, 360.0, "degrees"),
+    Limit::new("pipes[].dents[].depth_m", 0.0, 500.0, "m"),
+    Limit::new("pipes[].dents[].width_deg", 0.0, 180.0, "degrees"),
+    Limit::new("pipes[].dents[].length_m", 0.0, 2e4, "m"),
+    Limit::new("pipes[].bulges[].at_m", 0.0, 2e4, "m"),
+    Limit::new("pipes[].bulges[].azimuth_deg", -360.0, 360.0, "degrees"),
+    Limit::new("pipes[].bulges[].height_m", 0.0, 500.0, "m"),
+    Limit::new("pipes[].bulges[].width_deg", 0.0, 180.0, "degrees"),
+    Limit::new("pipes[].bulges[].length_m", 0.0, 2e4, "m"),
+    Limit::new("pipes[].patterns[].albedo", 0.0, 1.0, ""),
+    Limit::new("pipes[].patterns[].at_m", 0.0, 2e4, "m"),
+    Limit::new("pipes[].patterns[].azimuth_deg", -360.0, 360.0, "degrees"),
+    Limit::new("pipes[].patterns[].end_at_m", 0.0, 2e4, "m"),
+    Limit::new("pipes[].patterns[].end_azimuth_deg", -360.0, 360.0, "degrees"),
+    Limit::new("pipes[].patterns[].width_m", 0.0, 100.0, "m"),
+    Limit::new("pipes[].patterns[].length_m", 0.0, 100.0, "m"),
+    Limit::new("pipes[].patterns[].radius_m", 0.0, 100.0, "m"),
+    Limit::new("pipes[].patterns[].seed", 0.0, i64::MAX as f64, ""),
+    Limit::new("pipes[].patterns[].branches", 1.0, 64.0, ""),
+    Limit::new("pipes[].patterns[].count", 1.0, 10000.0, ""),
     Limit::new("obstacles[].at_m", 0.0, 2e4, "m"),
     Limit::new("obstacles[].size_m[]", 0.0, 10.0, "m"),
     Limit::new("obstacles[].yaw_deg", -180.0, 180.0, "degrees"),
@@ -179,6 +220,95 @@ pub struct PipeSpec {
     pub diameter_m: Option<Spanned<f64>>,
     #[serde(default)]
     pub albedo: Option<Spanned<f64>>,
+    /// Cross-section: "round" (default) or "rect".
+    #[serde(default)]
+    pub shape: Option<Spanned<PipeShape>>,
+    /// Rect ducts: inner width (horizontal, across) and height (m).
+    #[serde(default)]
+    pub width_m: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub height_m: Option<Spanned<f64>>,
+    /// Round pipes: (D_max - D_min) / D of an elliptical section, [0, 0.5).
+    #[serde(default)]
+    pub ovality: Option<Spanned<f64>>,
+    /// Azimuth of the ellipse's major axis (degrees from the horizontal).
+    #[serde(default)]
+    pub ovality_axis_deg: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub dents: Vec<Spanned<DentSpec>>,
+    #[serde(default)]
+    pub bulges: Vec<Spanned<BulgeSpec>>,
+    #[serde(default)]
+    pub patterns: Vec<Spanned<PatternSpec>>,
+}
+
+/// Cross-section of a pipe.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum PipeShape {
+    #[default]
+    Round,
+    Rect,
+}
+
+/// `[[pipes.dents]]`: an inward cos^2 x cos^2 patch ([`crate::deform`]).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DentSpec {
+    pub at_m: f64,
+    pub azimuth_deg: f64,
+    pub depth_m: f64,
+    pub width_deg: f64,
+    pub length_m: f64,
+}
+
+/// `[[pipes.bulges]]`: the same outwards.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BulgeSpec {
+    pub at_m: f64,
+    pub azimuth_deg: f64,
+    pub height_m: f64,
+    pub width_deg: f64,
+    pub length_m: f64,
+}
+
+/// Kinds of albedo patterns ([`crate::pattern`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PatternKind {
+    Crack,
+    Corrosion,
+    Roots,
+    DarkBranch,
+    Stains,
+}
+
+/// `[[pipes.patterns]]`: an albedo pattern on the wall. Which keys a kind
+/// takes is checked by [`crate::pattern::Pattern::from_spec`].
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PatternSpec {
+    pub kind: PatternKind,
+    pub albedo: f64,
+    pub at_m: f64,
+    pub azimuth_deg: f64,
+    #[serde(default)]
+    pub end_at_m: Option<f64>,
+    #[serde(default)]
+    pub end_azimuth_deg: Option<f64>,
+    #[serde(default)]
+    pub width_m: Option<f64>,
+    #[serde(default)]
+    pub length_m: Option<f64>,
+    #[serde(default)]
+    pub radius_m: Option<f64>,
+    #[serde(default)]
+    pub seed: Option<u64>,
+    #[serde(default)]
+    pub branches: Option<u32>,
+    #[serde(default)]
+    pub count: Option<u32>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -355,6 +485,34 @@ from = "a"
 to = "b"
 diameter_m = 0.4
 albedo = 0.5
+width_m = 0.5
+height_m = 0.6
+ovality = 0.03
+ovality_axis_deg = 10.0
+[[pipes.dents]]
+at_m = 1.5
+azimuth_deg = 90.0
+depth_m = 0.01
+width_deg = 40.0
+length_m = 0.3
+[[pipes.bulges]]
+at_m = 1.5
+azimuth_deg = 270.0
+height_m = 0.01
+width_deg = 40.0
+length_m = 0.3
+[[pipes.patterns]]
+kind = "crack"
+albedo = 0.1
+at_m = 1.0
+azimuth_deg = 0.0
+end_at_m = 2.0
+end_azimuth_deg = 10.0
+width_m = 0.01
+length_m = 0.1
+radius_m = 0.1
+seed = 1
+branches = 3
 [[obstacles]]
 id = "o"
 pipe = "p"

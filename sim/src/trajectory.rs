@@ -365,7 +365,7 @@ pub fn trajectory(scene: &Scene, net: &Network) -> Result<Trajectory> {
     // The camera rides the axis at the mount offset: it must stay inside the
     // narrowest pipe it passes.
     let off = DVec3::new(mount.offset_m[0], mount.offset_m[1], 0.0);
-    let narrowest = path.pieces.iter().map(|(_, place)| net.runs[place.run].radius).fold(f64::INFINITY, f64::min);
+    let narrowest = path.pieces.iter().map(|(_, place)| net.runs[place.run].inscribed_radius()).fold(f64::INFINITY, f64::min);
     if off.length() + MIN_WALL_CLEARANCE_M >= narrowest {
         return Err(scene.field_err(
             "trajectory.mount.offset_m",

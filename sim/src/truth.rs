@@ -14,6 +14,12 @@
 //!   from its stem, `L - r` at the sides; for a 45-degree Y seen along the
 //!   main pipe, `(1 - sqrt 2) r` before the node. Its `theta` is the side of
 //!   the opening's pipe direction.
+//!
+//! Rect ducts: the pipe axis's radius is the duct's inscribed radius
+//! `min(width, height) / 2` ([`crate::network::Run::radius`]); the
+//! rectangle itself is [`crate::network::Run::section`], and the wall at
+//! any azimuth [`crate::network::Run::wall_distance`]. Deformed pipes keep
+//! their nominal radius here.
 
 use crate::network::{Network, NodeKind, STRAIGHT_TOLERANCE_DEG};
 use crate::trajectory::CameraPose;

@@ -14,6 +14,8 @@
 //!   direction (eqs. 11-12).
 //! * [`reconstruct`]: stripe pixels -> 3D points on the laser plane
 //!   (eqs. 6, 9 and 13), cross-sections, point clouds along the route.
+//! * [`motion`]: the camera's motion between two texture panoramas
+//!   (section 4: corresponding points, essential matrix in RANSAC).
 //! * [`section`]: the nominal shape of a cross-section (circle or
 //!   rectangle) fitted to its points.
 //! * [`deform`]: deviations from the nominal shape: dents, ovality, bulges,
@@ -21,12 +23,15 @@
 //! * [`dataset`]: the ring dataset folder (`tofpipe-ring-dataset`), its
 //!   versioned schema and per-frame truth.
 //! * [`error`]: the module's error type.
+//!
+//! Conventions, defaults and measured accuracy: docs/laser-ring.md.
 
 pub mod camera;
 pub mod dataset;
 pub mod deform;
 pub mod error;
 pub mod link;
+pub mod motion;
 pub mod reconstruct;
 pub mod section;
 pub mod stripe;

@@ -129,6 +129,11 @@ pub struct Data {
     /// the noise law ([`SIGMA_FLOOR_M`] at least).
     pub floor_range_m: f64,
     pub floor_log_amplitude: f64,
+    /// Frames of one pose (the camera standing still), each group in
+    /// frame order: the `noise` cause's temporal spread.
+    pub groups: Vec<Vec<usize>>,
+    /// The starting profile's dark gate (counts; 0 without one).
+    pub gate_counts: f64,
 }
 
 impl Data {
@@ -249,6 +254,7 @@ pub fn load(
         });
     }
     drop(probe);
+    let groups = pose_groups(&ds.meta.frames.iter().map(|f| (f.pose.position(), f.pose.rotation())).collect::<Vec<_>>());
     let twin = Twin { scene, scene_path, start, baseline, poses };
     bar.set_message("reading the measured frames");
     let measured: Vec<Measured> = (0..count)
@@ -261,8 +267,28 @@ pub fn load(
     bar.set_message("rendering the baseline");
     let sim = twin.render(&twin.baseline)?;
     let times = ds.meta.frames.iter().map(|f| f.time_s).collect();
-    let data = weigh(&twin, measured, sim, times, train, held)?;
+    let mut data = weigh(&twin, measured, sim, times, train, held)?;
+    data.groups = groups;
     Ok((twin, data))
+}
+
+/// Two poses are the same when their positions agree to this (m) and
+/// their rotations to `1 - |q1 . q2|` below [`SAME_ROTATION`]: the
+/// precision `dataset.json` writes them with.
+pub const SAME_POSITION_M: f64 = 1e-6;
+pub const SAME_ROTATION: f64 = 1e-9;
+
+/// Frames of the same pose, grouped in order of first appearance.
+pub fn pose_groups(poses: &[(glam::DVec3, glam::DQuat)]) -> Vec<Vec<usize>> {
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    for (i, (p, q)) in poses.iter().enumerate() {
+        let same = |j: usize| (poses[j].0 - *p).length() < SAME_POSITION_M && poses[j].1.dot(*q).abs() > 1.0 - SAME_ROTATION;
+        match groups.iter_mut().find(|g| same(g[0])) {
+            Some(g) => g.push(i),
+            None => groups.push(vec![i]),
+        }
+    }
+    groups
 }
 
 /// The weights and validity of every pixel: finite and positive in both,
@@ -362,5 +388,7 @@ fn weigh(twin: &Twin, measured: Vec<Measured>, sim: Vec<SimFrame>, times: Vec<f6
         valid_fraction: used as f64 / total.max(1) as f64,
         floor_range_m: floor_r,
         floor_log_amplitude: floor_a,
+        groups: Vec::new(),
+        gate_counts: floor.max(0.0) as f64,
     })
 }

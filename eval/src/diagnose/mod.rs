@@ -18,6 +18,8 @@ pub mod data;
 pub mod holdout;
 pub mod output;
 pub mod rank;
+pub mod recording;
+pub mod spread;
 
 pub use holdout::Holdout;
 
@@ -30,7 +32,8 @@ use std::path::PathBuf;
 /// What to diagnose.
 #[derive(Debug, Clone)]
 pub struct Options {
-    /// The measured dataset folder.
+    /// The measured frames: a dataset folder, a MESA folder or a
+    /// measured-arrays sidecar ([`recording`]).
     pub measured: PathBuf,
     /// The twin's scene (default: the dataset's `scene.toml`).
     pub twin: Option<PathBuf>,
@@ -128,6 +131,44 @@ pub struct Left {
     pub has_structure: bool,
 }
 
+/// One amplitude bin of the temporal spread, with the noise laws'
+/// prediction there.
+#[derive(Debug, Clone, Serialize)]
+pub struct SpreadRow {
+    pub amplitude: f64,
+    pub pixels: usize,
+    /// The measured spread (m).
+    pub sigma_m: f64,
+    /// The starting profile's law and the fitted law there (m).
+    pub law_start_m: f64,
+    pub law_fitted_m: f64,
+}
+
+/// The temporal spread per amplitude bin of the training and the held-out
+/// frames (`spread`), where some pose has two frames or more.
+#[derive(Debug, Clone, Serialize)]
+pub struct SpreadTable {
+    pub train: Vec<SpreadRow>,
+    pub held_out: Vec<SpreadRow>,
+}
+
+impl SpreadTable {
+    pub fn new(a: &causes::noise::Assessment) -> SpreadTable {
+        let rows = |bins: &[spread::Bin]| {
+            bins.iter()
+                .map(|b| SpreadRow {
+                    amplitude: b.amplitude,
+                    pixels: b.pixels,
+                    sigma_m: b.sigma_m,
+                    law_start_m: a.start.sigma_m(b.amplitude),
+                    law_fitted_m: a.fitted.sigma_m(b.amplitude),
+                })
+                .collect()
+        };
+        SpreadTable { train: rows(&a.train_bins), held_out: rows(&a.held_bins) }
+    }
+}
+
 /// The whole diagnosis.
 #[derive(Debug, Clone, Serialize)]
 pub struct Diagnosis {
@@ -145,6 +186,10 @@ pub struct Diagnosis {
     pub causes: Vec<NamedCause>,
     pub candidates: Vec<Candidate>,
     pub unexplained: BTreeMap<String, Left>,
+    /// The temporal spread per amplitude bin (absent without two frames
+    /// of one pose).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub spread: Option<SpreadTable>,
     #[serde(skip)]
     pub maps: output::Maps,
 }
@@ -167,6 +212,13 @@ pub fn run(opts: &Options) -> Result<Diagnosis> {
     if let Some(out) = &opts.out {
         output::check_out_dir(out)?;
     }
+    if let Some(rec) = recording::open(&opts.measured)? {
+        let (d, start) = recording::run(opts, rec)?;
+        if let Some(out) = &opts.out {
+            output::write(out, &d, &start, None)?;
+        }
+        return Ok(d);
+    }
     let bar = progress(opts.progress);
     let (twin, data) = data::load(&opts.measured, opts.twin.as_deref(), &opts.camera, &opts.sets, &opts.holdout, &bar)?;
     let range0 = data.range_residual();
@@ -183,6 +235,7 @@ pub fn run(opts: &Options) -> Result<Diagnosis> {
         ("noise_floor_log_amplitude".to_string(), data.floor_log_amplitude),
     ]);
     let maps = output::Maps::new(&data, &range0, &amp0, &ranked.range, &ranked.amp);
+    let spread = causes::noise::assess(&causes::noise::StaticFrames::of_data(&data), &twin.start).map(|a| SpreadTable::new(&a));
     let d = Diagnosis {
         format: FORMAT.into(),
         version: 1,
@@ -198,11 +251,12 @@ pub fn run(opts: &Options) -> Result<Diagnosis> {
         causes: ranked.named,
         candidates: ranked.candidates,
         unexplained: ranked.left,
+        spread,
         maps,
     };
     bar.finish_and_clear();
     if let Some(out) = &opts.out {
-        output::write(out, &d, &twin, &data)?;
+        output::write(out, &d, &twin.start, Some(&data))?;
     }
     Ok(d)
 }

@@ -13,12 +13,13 @@
 //! Every file is written atomically; the same input gives the same bytes.
 //! `DIR` may be new, empty, or an earlier diagnosis's folder.
 
-use super::data::{Data, Twin};
+use super::data::Data;
 use super::{Diagnosis, FORMAT};
 use crate::error::{EvalError, Result};
 use std::fmt::Write as _;
 use std::path::Path;
 use tofpipe_core::fsutil::{write_atomic, write_atomic_with, write_json_atomic};
+use tofpipe_sim::profile::CameraProfile;
 
 /// Mean residual maps over the training frames, before and after.
 #[derive(Debug, Clone, Default)]
@@ -119,8 +120,7 @@ fn scale_of(before: &[f64]) -> f64 {
 
 /// The starting profile with every named cause's assignments applied, as
 /// TOML text loadable by `tofpipe render --camera`.
-pub fn profile_text(d: &Diagnosis, twin: &Twin) -> Result<String> {
-    let start = &twin.start;
+pub fn profile_text(d: &Diagnosis, start: &CameraProfile) -> Result<String> {
     let mut table = toml::Table::try_from(start).map_err(|e| EvalError::input("profile.toml", e.to_string()))?;
     for c in &d.causes {
         for s in &c.profile_sets {
@@ -208,6 +208,33 @@ fn report(d: &Diagnosis) -> String {
     for c in &d.candidates {
         let _ = writeln!(s, "| {} | {} | {:.4} | {:.1} | {} |", c.round, c.cause, c.explained_fraction, c.criterion_delta, c.verdict);
     }
+    if let Some(t) = &d.spread {
+        let _ = writeln!(s, "\n## Temporal spread of range against amplitude\n");
+        let _ =
+            writeln!(s, "Per amplitude bin (counts): the spread over frames of one pose (mm) and the noise laws' (docs/diagnose.md).\n");
+        for (name, rows) in [("training", &t.train), ("held-out", &t.held_out)] {
+            if rows.is_empty() {
+                continue;
+            }
+            let _ = writeln!(s, "| {name} amplitude | pixels | measured | law, start | law, fitted |\n|---|---|---|---|---|");
+            for r in rows {
+                let _ = writeln!(
+                    s,
+                    "| {:.0} | {} | {:.2} | {:.2} | {:.2} |",
+                    r.amplitude,
+                    r.pixels,
+                    1e3 * r.sigma_m,
+                    1e3 * r.law_start_m,
+                    1e3 * r.law_fitted_m
+                );
+            }
+            let _ = writeln!(s);
+        }
+    }
+    if d.maps.width == 0 {
+        let _ = writeln!(s, "\nNo residual maps: a recording without a twin has no residual.");
+        return s;
+    }
     let _ = writeln!(s, "\n## Residual maps (mean over the training frames)\n");
     let _ = writeln!(s, "Blue reads short / dark, red long / bright; grey: no valid pixel.\n");
     let _ = writeln!(s, "| | before | after |\n|---|---|---|");
@@ -216,24 +243,29 @@ fn report(d: &Diagnosis) -> String {
     s
 }
 
-/// Writes every file of the diagnosis into `dir`.
-pub fn write(dir: &Path, d: &Diagnosis, twin: &Twin, data: &Data) -> Result<()> {
+/// Writes every file of the diagnosis into `dir`; `data` is the twin-based
+/// diagnosis's (the residual maps), `None` for a recording without a twin.
+pub fn write(dir: &Path, d: &Diagnosis, start: &CameraProfile, data: Option<&Data>) -> Result<()> {
     check_out_dir(dir)?;
-    let maps_dir = dir.join("maps");
-    std::fs::create_dir_all(&maps_dir).map_err(|e| EvalError::io(&maps_dir, e))?;
-    let m = &d.maps;
-    let rs = scale_of(&m.range_before);
-    let as_ = scale_of(&m.amp_before);
-    write_map(&maps_dir.join("range_before.png"), m.width, m.height, &m.range_before, rs)?;
-    write_map(&maps_dir.join("range_after.png"), m.width, m.height, &m.range_after, rs)?;
-    write_map(&maps_dir.join("amplitude_before.png"), m.width, m.height, &m.amp_before, as_)?;
-    write_map(&maps_dir.join("amplitude_after.png"), m.width, m.height, &m.amp_after, as_)?;
-    if let Some(map) = d.causes.iter().find_map(|c| c.pixel_map.as_ref()) {
-        let mut f = tofpipe_core::frame::Frame::new(data.width, data.height);
-        f.insert("fpn.range_offset", map.iter().map(|&v| v as f32).collect())?;
-        f.write_exr(&dir.join("fpn_range_offset.exr"))?;
+    if let Some(data) = data {
+        let maps_dir = dir.join("maps");
+        std::fs::create_dir_all(&maps_dir).map_err(|e| EvalError::io(&maps_dir, e))?;
+        let m = &d.maps;
+        let rs = scale_of(&m.range_before);
+        let as_ = scale_of(&m.amp_before);
+        write_map(&maps_dir.join("range_before.png"), m.width, m.height, &m.range_before, rs)?;
+        write_map(&maps_dir.join("range_after.png"), m.width, m.height, &m.range_after, rs)?;
+        write_map(&maps_dir.join("amplitude_before.png"), m.width, m.height, &m.amp_before, as_)?;
+        write_map(&maps_dir.join("amplitude_after.png"), m.width, m.height, &m.amp_after, as_)?;
+        if let Some(map) = d.causes.iter().find_map(|c| c.pixel_map.as_ref()) {
+            let mut f = tofpipe_core::frame::Frame::new(data.width, data.height);
+            f.insert("fpn.range_offset", map.iter().map(|&v| v as f32).collect())?;
+            f.write_exr(&dir.join("fpn_range_offset.exr"))?;
+        }
+    } else {
+        std::fs::create_dir_all(dir).map_err(|e| EvalError::io(dir, e))?;
     }
-    write_atomic(&dir.join("profile.toml"), profile_text(d, twin)?.as_bytes())?;
+    write_atomic(&dir.join("profile.toml"), profile_text(d, start)?.as_bytes())?;
     write_atomic(&dir.join("report.md"), report(d).as_bytes())?;
     // Last: it marks the folder as a diagnosis's.
     write_json_atomic(&dir.join("diagnosis.json"), d)?;
@@ -272,6 +304,9 @@ pub fn summary(d: &Diagnosis, dir: &Path) -> String {
             if l.has_structure { ": unexplained structure" } else { "" }
         );
     }
-    let _ = write!(s, "wrote {0}/diagnosis.json, {0}/report.md, {0}/profile.toml, {0}/maps/", dir.display());
+    let _ = write!(s, "wrote {0}/diagnosis.json, {0}/report.md, {0}/profile.toml", dir.display());
+    if d.maps.width > 0 {
+        let _ = write!(s, ", {}/maps/", dir.display());
+    }
     s
 }

@@ -80,6 +80,18 @@ fn consistency(fit: &Fitted) -> Option<String> {
     })
 }
 
+/// Why a fitted cause is not named (`None`: it passes): the criterion,
+/// the share explained, the consistency (module docs).
+pub fn why_not(fit: &Fitted, delta: f64, explained: f64) -> Option<String> {
+    if delta >= -MARGIN {
+        Some(format!("not named: criterion delta {delta:.1} is not below -{MARGIN}"))
+    } else if explained < MIN_EXPLAINED {
+        Some(format!("not named: explains {explained:.4} of the residual, less than {MIN_EXPLAINED}"))
+    } else {
+        consistency(fit).map(|why| format!("not named: {why}"))
+    }
+}
+
 struct Tried {
     index: usize,
     fit: Fitted,
@@ -111,6 +123,17 @@ pub fn select(cx: &Context, range0: &[Vec<f64>], amp0: &[Vec<f64>]) -> Result<Ra
             let resid = if q == Quantity::Range { &range } else { &amp };
             let w = q.weights(d);
             let Some(fit) = c.fit(cx, resid)? else { continue };
+            // A cause with a residual of its own (the noise law): its figures.
+            if let Some(b) = &fit.block {
+                if b.n == 0 || b.ssr_before <= 0.0 || !b.ssr_after.is_finite() {
+                    continue;
+                }
+                let ratio = (b.ssr_after / b.ssr_before).max(1e-300);
+                let delta = b.n as f64 * ratio.ln() + fit.k as f64 * (b.n as f64).ln();
+                let n = b.n;
+                tried.push(Tried { index: i, fit, explained: 1.0 - ratio, side_explained: None, delta, n });
+                continue;
+            }
             let n = causes::used(w, &d.train);
             let before = causes::ssr(w, resid, None, &d.train);
             let after = causes::ssr(w, resid, Some(&fit.signature), &d.train);
@@ -140,12 +163,8 @@ pub fn select(cx: &Context, range0: &[Vec<f64>], amp0: &[Vec<f64>]) -> Result<Ra
         let mut chosen = None;
         for t in tried {
             let name = lib[t.index].name().to_string();
-            let verdict = if t.delta >= -MARGIN {
-                format!("not named: criterion delta {:.1} is not below -{MARGIN}", t.delta)
-            } else if t.explained < MIN_EXPLAINED {
-                format!("not named: explains {:.4} of the residual, less than {MIN_EXPLAINED}", t.explained)
-            } else if let Some(why) = consistency(&t.fit) {
-                format!("not named: {why}")
+            let verdict = if let Some(why) = why_not(&t.fit, t.delta, t.explained) {
+                why
             } else if chosen.is_none() {
                 "named".to_string()
             } else {
@@ -161,7 +180,11 @@ pub fn select(cx: &Context, range0: &[Vec<f64>], amp0: &[Vec<f64>]) -> Result<Ra
         let c = lib[t.index].as_ref();
         let q = c.quantity();
         let fit_copy = t.fit.clone();
-        let held_out = if q == Quantity::Range { held_out(d, q, &range, &amp, &t.fit) } else { held_out(d, q, &amp, &range, &t.fit) };
+        let held_out = match (&t.fit.block, q) {
+            (Some(b), _) => b.held_out.clone(),
+            (None, Quantity::Range) => held_out(d, q, &range, &amp, &t.fit),
+            (None, _) => held_out(d, q, &amp, &range, &t.fit),
+        };
         let resid = if q == Quantity::Range { &mut range } else { &mut amp };
         for (r, s) in resid.iter_mut().zip(&t.fit.signature) {
             r.iter_mut().zip(s).for_each(|(a, b)| *a -= b);
@@ -289,6 +312,10 @@ fn backfit(
     for _ in 0..BACKFIT_PASSES {
         for (j, &i) in index.iter().enumerate() {
             let c = lib[i].as_ref();
+            if fits[j].block.is_some() {
+                // its residual is its own: nothing of the others' changes it
+                continue;
+            }
             let (own, other) = split(c.quantity(), range, amp);
             apply(own, &fits[j].signature, 1.0);
             if let Some(s) = &fits[j].side {
@@ -316,7 +343,10 @@ fn backfit(
     for (j, (&i, f)) in index.iter().zip(fits).enumerate() {
         let q = lib[i].quantity();
         let (own, other) = split(q, &mut r, &mut a);
-        named[j].held_out = held_out(d, q, own, other, &f);
+        named[j].held_out = match &f.block {
+            Some(b) => b.held_out.clone(),
+            None => held_out(d, q, own, other, &f),
+        };
         apply(own, &f.signature, -1.0);
         if let Some(s) = &f.side {
             apply(other, s, -1.0);
@@ -340,6 +370,7 @@ fn start_values(cx: &Context, name: &str) -> BTreeMap<String, f64> {
         "range_offset" => Some(("offset_m", 0.0)),
         "amplitude_bias" => Some(("slope_m", 0.0)),
         "fpn" => Some(("offset_rms_m", 0.0)),
+        "noise" => Some(("electrons_per_count", cx.twin.start.sensor.radiometry.electrons_per_count)),
         _ => None,
     };
     v.into_iter().map(|(k, x)| (k.to_string(), x)).collect()

@@ -54,6 +54,7 @@ impl Cause for AmplitudeBias {
             side: None,
             inconsistent: None,
             pixel_map: None,
+            block: None,
         }))
     }
 }

@@ -85,6 +85,7 @@ impl Cause for Fpn {
             side: None,
             inconsistent,
             pixel_map: Some(map),
+            block: None,
         }))
     }
 }

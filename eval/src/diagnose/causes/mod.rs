@@ -11,6 +11,7 @@ use std::collections::BTreeMap;
 pub mod amplitude_bias;
 pub mod fpn;
 pub mod multipath;
+pub mod noise;
 pub mod psf;
 pub mod range_offset;
 pub mod vignetting;
@@ -24,6 +25,9 @@ pub enum Quantity {
     Range,
     /// `ln(A_meas / A_sim)`.
     LogAmplitude,
+    /// `ln(sigma_meas / sigma_law)`: the temporal spread of range per
+    /// amplitude bin against the noise law's (the `noise` cause; no twin).
+    LogSpread,
 }
 
 impl Quantity {
@@ -31,14 +35,17 @@ impl Quantity {
         match self {
             Quantity::Range => "range",
             Quantity::LogAmplitude => "log_amplitude",
+            Quantity::LogSpread => "log_spread",
         }
     }
 
-    /// The weights of this residual.
+    /// The weights of this residual (per frame and pixel; none for
+    /// `LogSpread`, whose residual is per amplitude bin: [`Block`]).
     pub fn weights(self, d: &Data) -> &[Vec<f64>] {
         match self {
             Quantity::Range => &d.w_range,
             Quantity::LogAmplitude => &d.w_amp,
+            Quantity::LogSpread => &[],
         }
     }
 }
@@ -74,6 +81,22 @@ pub struct Fitted {
     pub inconsistent: Option<String>,
     /// A per-pixel table (fpn's offsets), written beside the diagnosis.
     pub pixel_map: Option<Vec<f64>>,
+    /// A cause judged on a residual of its own (the noise law's log spread
+    /// per amplitude bin), not on the frames' range or amplitude: its
+    /// figures, computed by the cause. Its `signature` is then empty.
+    pub block: Option<Block>,
+}
+
+/// The criterion's inputs and the held-out check of a cause with a
+/// residual of its own ([`Fitted::block`]).
+#[derive(Debug, Clone)]
+pub struct Block {
+    /// The residual's data points (amplitude bins).
+    pub n: usize,
+    /// Weighted sums of squares before and after the fit.
+    pub ssr_before: f64,
+    pub ssr_after: f64,
+    pub held_out: super::HeldOut,
 }
 
 /// A candidate cause.
@@ -136,6 +159,7 @@ pub fn library() -> Vec<Box<dyn Cause>> {
         Box::new(psf::Psf),
         Box::new(multipath::Multipath),
         Box::new(fpn::Fpn),
+        Box::new(noise::NoiseCause),
     ]
 }
 
@@ -252,6 +276,8 @@ pub fn render_difference(d: &Data, q: Quantity, a: &[super::data::SimFrame], b: 
             let r = a[f].amplitude[p] as f64 / b[f].amplitude[p] as f64;
             if r > 0.0 && r.is_finite() { r.ln() } else { 0.0 }
         }
+        // no per-pixel residual: the noise law's is per amplitude bin
+        Quantity::LogSpread => 0.0,
     })
 }
 

@@ -79,6 +79,7 @@ impl Cause for Multipath {
             side: Some(side),
             inconsistent: None,
             pixel_map: None,
+            block: None,
         }))
     }
 }

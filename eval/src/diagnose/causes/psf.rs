@@ -114,6 +114,7 @@ impl Cause for Psf {
             side: sides.into_iter().find(|(x, _)| *x == t).map(|(_, a)| a),
             inconsistent: None,
             pixel_map: None,
+            block: None,
         }))
     }
 }

@@ -42,6 +42,7 @@ impl Cause for RangeOffset {
             side: None,
             inconsistent: None,
             pixel_map: None,
+            block: None,
         }))
     }
 }

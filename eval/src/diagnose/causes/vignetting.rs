@@ -66,6 +66,7 @@ impl Cause for Vignetting {
             side: None,
             inconsistent: None,
             pixel_map: None,
+            block: None,
         }))
     }
 }

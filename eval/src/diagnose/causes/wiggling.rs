@@ -117,6 +117,7 @@ impl Cause for Wiggling {
             side: Some(per_pixel(d, &d.w_amp, |f, p| law_amp(phi[f][p], hw) - law_amp(phi[f][p], h0))),
             inconsistent: None,
             pixel_map: None,
+            block: None,
         }))
     }
 }
