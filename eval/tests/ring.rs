@@ -213,7 +213,8 @@ fn motion_from_the_texture_follows_the_odometry() {
 }
 /// Bad input: a ToF dataset is not a ring dataset; a laser that is off
 /// gives frames that report "no laser stripe", not a panic; a run scored
-/// against another dataset is refused.
+/// against another dataset is refused; a pipe narrower than the robot is
+/// refused before anything is rendered.
 #[test]
 fn bad_input_is_reported() {
     let tmp = tempfile::tempdir().unwrap();
@@ -263,6 +264,13 @@ fn bad_input_is_reported() {
     render_ring_dataset(&opts, &|_, _| {}).unwrap();
     let e = tofpipe_eval::ring::score_dirs(&straight, &run, &tmp.path().join("s")).unwrap_err().to_string();
     assert!(e.contains("2 frames, but the dataset") && e.contains("has 3"), "{e}");
+
+    // The 40 cm pipe and a robot of 25 cm radius.
+    let narrow = tmp.path().join("narrow");
+    let opts = RingRenderOptions { out: narrow.clone(), sets: vec!["robot.radius_m=0.25".into()], ..opts };
+    let e = render_ring_dataset(&opts, &|_, _| {}).unwrap_err().to_string();
+    assert!(e.contains("frame 0: a wall 0.200 m from the sensor's axis") && e.contains("narrower than the robot"), "{e}");
+    assert!(!narrow.exists(), "nothing is written for a refused render");
 }
 
 /// What a calibration error costs: the duct reconstructed with the camera

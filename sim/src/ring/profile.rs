@@ -24,6 +24,7 @@
 //! | `noise.bits` | bit | 8 | assumed (USB camera, section 6.1) |
 //! | `noise.electrons_per_count` | e-/count | 40 | assumed |
 //! | `noise.read_noise_e` | e- | 10 | assumed |
+//! | `robot.radius_m` | m | 0.12 | assumed: the body around the axis; a pose where a wall is closer is refused |
 //!
 //! Checks: every number finite and in [`LIMITS`] (errors name the file and
 //! line, or the `--set` that gave the value); the camera passes
@@ -80,6 +81,7 @@ pub const LIMITS: &[Limit] = &[
     Limit::new("noise.bits", 1.0, 24.0, "bit"),
     Limit::above("noise.electrons_per_count", 0.0, 1e9, "e-/count"),
     Limit::new("noise.read_noise_e", 0.0, 1e6, "e-"),
+    Limit::new("robot.radius_m", 0.0, 10.0, "m"),
 ];
 
 /// The laser sheet (the paper's omnidirectional laser generator, section
@@ -160,6 +162,18 @@ pub struct RingProfile {
     pub lamp: Lamp,
     pub optics: RingOptics,
     pub noise: RingNoise,
+    pub robot: Robot,
+}
+
+/// The robot that carries the sensor, as far as the render needs it: a
+/// body that must fit the pipe around the sensor's axis.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Robot {
+    /// Radius of the circle around the axis that the robot's body fills
+    /// (m): a pose where a wall comes closer to the axis than this is
+    /// refused ([`super::render::RingRenderer::new`]).
+    pub radius_m: f64,
 }
 
 impl RingProfile {

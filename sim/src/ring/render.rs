@@ -129,6 +129,7 @@ impl RingRenderer {
                 listed_odometry.push(acc);
             }
         }
+        check_clearance(&geom, trajectory.poses(), profile.robot.radius_m)?;
         Ok(RingRenderer { net, geom, profile, trajectory, sheet, listed_odometry })
     }
 
@@ -305,4 +306,35 @@ impl RingRenderer {
         let truth = truth::ring_truth(&self.net, &self.geom, pose, self.profile.laser.baseline_m);
         Ok(RingFrame { frame, truth, pose: *pose, odometry_m: 0.0 })
     }
+}
+
+/// Rays around the axis, in the plane of the viewpoint, that look for a
+/// wall closer than the robot's radius (1 degree apart: a 40 cm pipe's wall
+/// between two of them bulges by 15 um, far under any robot's margin).
+pub const CLEARANCE_RAYS: usize = 360;
+
+/// Refuses a trajectory along which the robot does not fit: at some pose a
+/// wall comes closer to the sensor's axis than `radius_m` (a duct narrower
+/// than the robot, a dent it would hit).
+pub fn check_clearance(geom: &SceneGeometry, poses: impl Iterator<Item = CameraPose>, radius_m: f64) -> Result<()> {
+    if radius_m <= 0.0 {
+        return Ok(());
+    }
+    for (i, pose) in poses.enumerate() {
+        let mut nearest = f64::INFINITY;
+        for k in 0..CLEARANCE_RAYS {
+            let a = std::f64::consts::TAU * k as f64 / CLEARANCE_RAYS as f64;
+            let d = pose.rotation * DVec3::new(a.cos(), a.sin(), 0.0);
+            if let Some(h) = geom.trace(pose.position, d, 0.0, radius_m) {
+                nearest = nearest.min(h.t);
+            }
+        }
+        if nearest < radius_m {
+            return Err(SimError::Render(format!(
+                "frame {i}: a wall {:.3} m from the sensor's axis, closer than the robot's radius (robot.radius_m = {radius_m} m in the ring profile): the pipe is narrower than the robot",
+                nearest
+            )));
+        }
+    }
+    Ok(())
 }
