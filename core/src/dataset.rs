@@ -264,28 +264,7 @@ impl Dataset {
             path: json.clone(),
             message: format!("frame {i} out of range (dataset has {})", self.len()),
         })?;
-        let path = self.dir.join(&meta.file);
-        let entry = || format!("frames[{i}].file = {:?} in {}", meta.file, json.display());
-        if !path.is_file() {
-            return Err(CoreError::NotFound { path, message: format!("no such frame file ({})", entry()) });
-        }
-        let frame = Frame::read_exr(&path).map_err(|e| e.in_file(&path))?;
-        let cam = &self.meta.camera;
-        if (frame.width, frame.height) != (cam.width, cam.height) {
-            return Err(CoreError::Invalid {
-                path,
-                message: format!(
-                    "frame is {} x {} pixels, but the camera in {} is {} x {} ({})",
-                    frame.width,
-                    frame.height,
-                    json.display(),
-                    cam.width,
-                    cam.height,
-                    entry()
-                ),
-            });
-        }
-        Ok(frame)
+        read_listed_frame(&self.dir, i, &meta.file, self.meta.camera.width, self.meta.camera.height)
     }
 
     pub fn camera(&self) -> CameraModel {
@@ -505,6 +484,33 @@ pub(crate) fn json_line_of(text: &str, field: &str) -> Option<usize> {
         true
     });
     found.map(|at| text.as_bytes()[..at].iter().filter(|&&b| b == b'\n').count() + 1)
+}
+
+/// Reads the EXR that `DIR/dataset.json` lists as `frames[i].file = file`
+/// and checks that it has the camera's `width` x `height` pixels. Errors
+/// name the EXR file and its entry in `dataset.json` (the ToF and the ring
+/// datasets share this).
+pub(crate) fn read_listed_frame(dir: &Path, i: usize, file: &str, width: usize, height: usize) -> Result<Frame> {
+    let json = dir.join("dataset.json");
+    let path = dir.join(file);
+    let entry = || format!("frames[{i}].file = {file:?} in {}", json.display());
+    if !path.is_file() {
+        return Err(CoreError::NotFound { path, message: format!("no such frame file ({})", entry()) });
+    }
+    let frame = Frame::read_exr(&path).map_err(|e| e.in_file(&path))?;
+    if (frame.width, frame.height) != (width, height) {
+        return Err(CoreError::Invalid {
+            path,
+            message: format!(
+                "frame is {} x {} pixels, but the camera in {} is {width} x {height} ({})",
+                frame.width,
+                frame.height,
+                json.display(),
+                entry()
+            ),
+        });
+    }
+    Ok(frame)
 }
 
 #[cfg(test)]

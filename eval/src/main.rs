@@ -263,11 +263,15 @@ fn interrupt_flag() -> Arc<AtomicBool> {
     tofpipe_eval::interrupt::flag("finishing the frames in flight and removing the partial dataset")
 }
 
-fn render(opts: &RenderOptions) -> Result<String, EvalError> {
+/// Runs a render under a progress bar: an interrupted render exits with
+/// [`tofpipe_eval::interrupt::EXIT_INTERRUPTED`], and the summary's notes
+/// (`notes(summary)`) are printed to stderr.
+fn with_render_bar<S>(
+    render: impl FnOnce(&(dyn Fn(usize, usize) + Sync)) -> Result<S, SimError>,
+    notes: impl Fn(&S) -> &Vec<String>,
+) -> Result<S, EvalError> {
     let bar = progress_bar(0, "render");
-    let t0 = std::time::Instant::now();
-    let opts = RenderOptions { cancel: Some(interrupt_flag()), ..opts.clone() };
-    let summary = render_dataset(&opts, &|done, total| {
+    let summary = render(&|done, total| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
     });
@@ -280,9 +284,16 @@ fn render(opts: &RenderOptions) -> Result<String, EvalError> {
         }
         Err(e) => return Err(e.into()),
     };
-    for n in &summary.notes {
+    for n in notes(&summary) {
         eprintln!("note: {n}");
     }
+    Ok(summary)
+}
+
+fn render(opts: &RenderOptions) -> Result<String, EvalError> {
+    let t0 = std::time::Instant::now();
+    let opts = RenderOptions { cancel: Some(interrupt_flag()), ..opts.clone() };
+    let summary = with_render_bar(|progress| render_dataset(&opts, progress), |s| &s.notes)?;
     let out = summary.out.display();
     let previews = if opts.previews { format!("\n  {out}/preview/000000_range.png, _amplitude.png ..") } else { String::new() };
     Ok(format!(
@@ -308,24 +319,8 @@ fn is_ring_profile(camera: &str) -> bool {
 }
 
 fn render_ring(opts: &tofpipe_sim::ring::output::RingRenderOptions) -> Result<String, EvalError> {
-    let bar = progress_bar(0, "render");
     let t0 = std::time::Instant::now();
-    let summary = tofpipe_sim::ring::output::render_ring_dataset(opts, &|done, total| {
-        bar.set_length(total as u64);
-        bar.set_position(done as u64);
-    });
-    bar.finish_and_clear();
-    let summary = match summary {
-        Ok(s) => s,
-        Err(e @ SimError::Interrupted { .. }) => {
-            eprintln!("error: {e}");
-            std::process::exit(tofpipe_eval::interrupt::EXIT_INTERRUPTED.into());
-        }
-        Err(e) => return Err(e.into()),
-    };
-    for n in &summary.notes {
-        eprintln!("note: {n}");
-    }
+    let summary = with_render_bar(|progress| tofpipe_sim::ring::output::render_ring_dataset(opts, progress), |s| &s.notes)?;
     let out = summary.out.display();
     Ok(format!(
         "wrote {} ring frames (seed {}) to {out} in {:.2} s:\n  {out}/dataset.json\n  {out}/frames/000000.exr (laser, texture, truth) ..",

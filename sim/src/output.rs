@@ -63,7 +63,7 @@ fn io_err(path: &Path, e: std::io::Error) -> SimError {
 /// The number of frames to render: `--frames` (at least 1; up to the
 /// trajectory's length, or any number for a single pose), else the whole
 /// trajectory; at most [`MAX_FRAMES`].
-fn frame_count(requested: Option<usize>, len: usize, scene: &Path) -> Result<usize> {
+pub(crate) fn frame_count(requested: Option<usize>, len: usize, scene: &Path) -> Result<usize> {
     let count = match requested {
         Some(0) => return Err(SimError::Render("--frames 0: nothing to render; give at least 1".into())),
         Some(n) if len > 1 && n > len => {

@@ -211,6 +211,19 @@ impl Trajectory {
     }
 
     /// The pose of frame `i`, or `None` beyond the last frame.
+    /// The pose of frame `index` of a render: a single-pose trajectory
+    /// repeats its pose (at the frame's time), a longer one must have the
+    /// frame.
+    pub fn frame_pose(&self, index: usize) -> Result<CameraPose> {
+        if self.len() == 1
+            && let Some(mut p) = self.pose(0)
+        {
+            p.time_s = index as f64 / self.fps;
+            return Ok(p);
+        }
+        self.pose(index).ok_or_else(|| crate::SimError::Render(format!("frame {index} is beyond the trajectory's {} frames", self.len())))
+    }
+
     pub fn pose(&self, i: usize) -> Option<CameraPose> {
         match &self.frames {
             Frames::Listed(p) => p.get(i).copied(),

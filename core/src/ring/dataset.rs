@@ -217,27 +217,8 @@ impl RingDataset {
             path: json.clone(),
             message: format!("frame {i} out of range (dataset has {})", self.len()),
         })?;
+        let frame = crate::dataset::read_listed_frame(&self.dir, i, &meta.file, self.meta.camera.width, self.meta.camera.height)?;
         let path = self.dir.join(&meta.file);
-        let entry = || format!("frames[{i}].file = {:?} in {}", meta.file, json.display());
-        if !path.is_file() {
-            return Err(CoreError::NotFound { path, message: format!("no such frame file ({})", entry()) });
-        }
-        let frame = Frame::read_exr(&path).map_err(|e| e.in_file(&path))?;
-        let cam = &self.meta.camera;
-        if (frame.width, frame.height) != (cam.width, cam.height) {
-            return Err(CoreError::Invalid {
-                path,
-                message: format!(
-                    "frame is {} x {} pixels, but the camera in {} is {} x {} ({})",
-                    frame.width,
-                    frame.height,
-                    json.display(),
-                    cam.width,
-                    cam.height,
-                    entry()
-                ),
-            });
-        }
         for c in &self.meta.channels {
             if frame.get(c).is_none() {
                 return Err(CoreError::FrameChannel {

@@ -8,7 +8,6 @@
 use super::profile::RingProfile;
 use super::render::RingRenderer;
 use crate::error::{Result, SimError};
-use crate::output::MAX_FRAMES;
 use crate::scene::Scene;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
@@ -55,22 +54,6 @@ pub fn preview_files(index: usize) -> [String; 2] {
     [format!("preview/{index:06}_laser.png"), format!("preview/{index:06}_texture.png")]
 }
 
-/// The number of frames to render (as [`crate::output`]'s `--frames`).
-fn frame_count(requested: Option<usize>, len: usize, scene: &Path) -> Result<usize> {
-    let count = match requested {
-        Some(0) => return Err(SimError::Render("--frames 0: nothing to render; give at least 1".into())),
-        Some(n) if len > 1 && n > len => {
-            return Err(SimError::Render(format!("--frames {n}: the trajectory of {} has only {len} frames", scene.display())));
-        }
-        Some(n) => n,
-        None => len,
-    };
-    if count > MAX_FRAMES {
-        return Err(SimError::Render(format!("{count} frames: at most {MAX_FRAMES} frames per render; give --frames")));
-    }
-    Ok(count)
-}
-
 /// Loads scene and profile, renders and writes the dataset to `opts.out`.
 /// `progress(done, total)` is called from worker threads.
 pub fn render_ring_dataset(opts: &RingRenderOptions, progress: &(dyn Fn(usize, usize) + Sync)) -> Result<RingRenderSummary> {
@@ -78,7 +61,7 @@ pub fn render_ring_dataset(opts: &RingRenderOptions, progress: &(dyn Fn(usize, u
     let profile = RingProfile::load(&opts.profile, &opts.sets)?;
     let renderer = RingRenderer::new(&scene, profile)?;
     let seed = opts.seed.unwrap_or(scene.file.seed);
-    let count = frame_count(opts.frames, renderer.len(), &opts.scene)?;
+    let count = crate::output::frame_count(opts.frames, renderer.len(), &opts.scene)?;
     let dir = crate::outdir::OutDir::prepare(&opts.out)?;
     let meta = write_ring_dataset(&renderer, &scene, dir.partial(), count, seed, opts.previews, opts.cancel.as_deref(), progress)?;
     let mut notes = dir.commit()?;

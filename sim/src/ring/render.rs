@@ -148,15 +148,7 @@ impl RingRenderer {
 
     /// The pose of frame `index` (a single-pose trajectory repeats its pose).
     pub fn pose(&self, index: usize) -> Result<CameraPose> {
-        if self.trajectory.len() == 1
-            && let Some(mut p) = self.trajectory.pose(0)
-        {
-            p.time_s = index as f64 / self.trajectory.fps;
-            return Ok(p);
-        }
-        self.trajectory
-            .pose(index)
-            .ok_or_else(|| SimError::Render(format!("frame {index} is beyond the trajectory's {} frames", self.trajectory.len())))
+        self.trajectory.frame_pose(index)
     }
 
     /// Distance travelled along the route at frame `index` (m): the route's
