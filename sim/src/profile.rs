@@ -92,6 +92,24 @@ pub struct CameraProfile {
     pub sensor: SensorConfig,
 }
 
+/// The text of a profile given as a built-in name (one of `builtin`, named
+/// `<built-in WHAT NAME>` in errors) or as a file path; an unknown name
+/// that is no file lists the built-in ones. Camera and ring profiles share it.
+pub(crate) fn profile_text(name_or_path: &str, builtin: &[(&str, &str)], what: &str) -> Result<(String, PathBuf)> {
+    if let Some((n, t)) = builtin.iter().find(|(n, _)| *n == name_or_path) {
+        return Ok((t.to_string(), PathBuf::from(format!("<built-in {what} {n}>"))));
+    }
+    let p = Path::new(name_or_path);
+    if !p.exists() && !name_or_path.ends_with(".toml") {
+        return Err(SimError::UnknownProfile {
+            name: name_or_path.to_string(),
+            known: builtin.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
+        });
+    }
+    let t = std::fs::read_to_string(p).map_err(|e| SimError::Io { path: p.to_path_buf(), source: e })?;
+    Ok((t, p.to_path_buf()))
+}
+
 impl CameraProfile {
     /// The geometric camera model.
     pub fn camera(&self) -> CameraModel {
@@ -114,20 +132,7 @@ impl CameraProfile {
     /// Loads a built-in profile by name or a profile file by path, applies
     /// `--set` overrides and validates the result.
     pub fn load(name_or_path: &str, sets: &[String]) -> Result<CameraProfile> {
-        let (text, path) = match BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
-            Some((n, t)) => (t.to_string(), PathBuf::from(format!("<built-in profile {n}>"))),
-            None => {
-                let p = Path::new(name_or_path);
-                if !p.exists() && !name_or_path.ends_with(".toml") {
-                    return Err(SimError::UnknownProfile {
-                        name: name_or_path.to_string(),
-                        known: BUILTIN.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
-                    });
-                }
-                let t = std::fs::read_to_string(p).map_err(|e| SimError::Io { path: p.to_path_buf(), source: e })?;
-                (t, p.to_path_buf())
-            }
-        };
+        let (text, path) = profile_text(name_or_path, BUILTIN, "profile")?;
         Self::parse(&text, &path, sets)
     }
 

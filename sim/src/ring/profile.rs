@@ -36,7 +36,7 @@
 use crate::error::{Result, SimError, line_of};
 use crate::profile::apply_override;
 use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use tofpipe_core::ring::camera::OmniCamera;
 use tofpipe_core::tomldoc::{FieldError, Limit, TomlDoc, check_limits};
 
@@ -180,20 +180,7 @@ impl RingProfile {
     /// Loads a built-in profile by name or a profile file by path, applies
     /// `--set` overrides and validates the result.
     pub fn load(name_or_path: &str, sets: &[String]) -> Result<RingProfile> {
-        let (text, path) = match BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
-            Some((n, t)) => (t.to_string(), PathBuf::from(format!("<built-in ring profile {n}>"))),
-            None => {
-                let p = Path::new(name_or_path);
-                if !p.exists() && !name_or_path.ends_with(".toml") {
-                    return Err(SimError::UnknownProfile {
-                        name: name_or_path.to_string(),
-                        known: BUILTIN.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
-                    });
-                }
-                let t = std::fs::read_to_string(p).map_err(|e| SimError::Io { path: p.to_path_buf(), source: e })?;
-                (t, p.to_path_buf())
-            }
-        };
+        let (text, path) = crate::profile::profile_text(name_or_path, BUILTIN, "ring profile")?;
         Self::parse(&text, &path, sets)
     }
 
