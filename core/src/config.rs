@@ -176,8 +176,8 @@ pub struct GatingConfig {
     /// Points used for the fit must have range below this (the pipe-navigation paper
     /// section 5.1.2: 1.5 m).
     pub fit_max_range_m: f64,
-    /// Pixels darker than this many counts are discarded everywhere (seed
-    /// 000 section 3.4: 500).
+    /// Pixels darker than this many counts are discarded everywhere (the
+    /// pipe-navigation paper section 3.4: 500).
     pub min_amplitude_counts: f64,
     /// The fit uses every `fit_subsample`-th gated point in raster order,
     /// cutting the fit's point count by this factor; the deviation image

@@ -68,6 +68,10 @@ pub enum CoreError {
     /// The laser-ring profiler ([`crate::ring`]).
     #[error(transparent)]
     Ring(#[from] crate::ring::RingError),
+    /// A lens that cannot be fitted to per-pixel rays
+    /// ([`crate::lens_fit`]): too few rays, or no camera fits them.
+    #[error("lens fit: {0}")]
+    LensFit(String),
 }
 
 /// `path:line: field: message`, leaving out a missing line or field.
@@ -109,7 +113,7 @@ impl CoreError {
             | CoreError::InFile { path, .. } => Some(path),
             CoreError::Measured(e) => Some(e.path()),
             CoreError::Ring(e) => e.path(),
-            CoreError::MissingChannel(_) | CoreError::SizeMismatch { .. } | CoreError::Camera(_) => None,
+            CoreError::MissingChannel(_) | CoreError::SizeMismatch { .. } | CoreError::Camera(_) | CoreError::LensFit(_) => None,
         }
     }
 

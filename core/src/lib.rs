@@ -38,6 +38,7 @@ pub mod filters;
 pub mod fit;
 pub mod frame;
 pub mod fsutil;
+pub mod lens_fit;
 pub mod localise;
 pub mod map;
 pub mod measured;

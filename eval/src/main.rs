@@ -36,7 +36,7 @@ enum Command {
         /// Output dataset folder.
         #[arg(long)]
         out: PathBuf,
-        /// Camera profile: a built-in name (ideal, sr3000, sr4000; asodvs, the laser-ring profiler, writes a ring dataset) or a .toml file.
+        /// Camera profile: a built-in name (ideal, sr3000, sr4000, mlx75027; asodvs, the laser-ring profiler, writes a ring dataset) or a .toml file.
         #[arg(long, default_value = "ideal")]
         camera: String,
         /// Render the first N frames; for a single-pose scene, N frames of that pose.
@@ -57,7 +57,7 @@ enum Command {
         /// The demo's folder (replaced only if it is empty or an earlier demo's).
         #[arg(long, default_value = "out/demo")]
         out: PathBuf,
-        /// Camera profile: a built-in name (sr3000, sr4000, ideal) or a .toml file.
+        /// Camera profile: a built-in name (sr3000, sr4000, mlx75027, ideal) or a .toml file.
         #[arg(long, default_value = "sr3000")]
         camera: String,
         /// Render only the first N frames (a quicker look).
@@ -191,9 +191,15 @@ enum Command {
     /// Hold measured frames (range and amplitude) against the simulation of their twin: name the camera-model defect that explains the residual, fit it, check it on held-out frames (writes DIR/diagnosis.json, DIR/report.md, DIR/profile.toml; docs/diagnose.md).
     Diagnose {
         /// The measured frames: a tofpipe dataset folder (only its range and amplitude channels and its poses are read), a folder of MESA exports (*.dat), or NumPy arrays with their sidecar TOML (docs/measured-format.md).
-        #[arg(long)]
-        measured: PathBuf,
-        /// The twin's scene (default: the dataset's scene.toml).
+        #[arg(long, required_unless_present = "paper", conflicts_with = "paper")]
+        measured: Option<PathBuf>,
+        /// Instead of measured frames: a paper's own measurements of its camera, each computed from simulated runs with the starting profile, with each defect off in turn and with the free parameters fitted (writes DIR/paper.json, DIR/paper.md, DIR/profile.toml).
+        #[arg(long, value_enum)]
+        paper: Option<tofpipe_eval::diagnose::paper::Paper>,
+        /// With --paper: only the straight pipe's observations (a few minutes instead of about 15).
+        #[arg(long, requires = "paper")]
+        quick: bool,
+        /// The twin's scene (default: the dataset's scene.toml), or pipe:DIAMETER for a recording of a camera standing still in a straight pipe of that inner diameter (m): the twin is derived from the frames.
         #[arg(long)]
         twin: Option<PathBuf>,
         /// Starting camera profile: a built-in name or a .toml file.
@@ -443,7 +449,19 @@ fn run(cli: Cli) -> Result<String, EvalError> {
             })?;
             if agree { Ok(text) } else { Err(EvalError::Mismatch(text)) }
         }
-        Command::Diagnose { measured, twin, camera, sets, holdout, out } => {
+        Command::Diagnose { measured, paper, quick, twin, camera, sets, holdout, out } => {
+            let Some(measured) = measured else {
+                let opts = diagnose::paper::PaperOptions {
+                    paper: paper.unwrap_or(diagnose::paper::Paper::PipeNavigation),
+                    camera,
+                    sets,
+                    quick,
+                    out: out.clone(),
+                    progress: true,
+                };
+                let d = diagnose::paper::run(&opts)?;
+                return Ok(diagnose::paper::report::summary(&d, &out));
+            };
             let opts = diagnose::Options {
                 measured,
                 twin,

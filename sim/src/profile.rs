@@ -55,6 +55,7 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ("ideal", include_str!("../profiles/ideal.toml")),
     ("sr3000", include_str!("../profiles/sr3000.toml")),
     ("sr4000", include_str!("../profiles/sr4000.toml")),
+    ("mlx75027", include_str!("../profiles/mlx75027.toml")),
 ];
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -251,6 +252,17 @@ mod tests {
         assert!((cam.cx - 87.5).abs() < 1e-12 && (cam.cy - 71.5).abs() < 1e-12);
         // c / (2 * 20 MHz) = 7.4948 m.
         assert!((p.ambiguity_range_m() - 7.494_811_45).abs() < 1e-6);
+    }
+
+    #[test]
+    fn mlx75027_profile_is_the_vga_sensor_at_60_mhz() {
+        let p = CameraProfile::load("mlx75027", &[]).unwrap();
+        // load validates every value; the datasheet's array and pitch
+        assert_eq!((p.optics.width, p.optics.height), (640, 480));
+        assert_eq!(p.optics.pixel_pitch_m, 10e-6);
+        // c / (2 * 60 MHz) = 2.4982 m: the measured sets' 2.498 m, within 1 mm
+        assert!((p.ambiguity_range_m() - 2.498).abs() < 1e-3, "{}", p.ambiguity_range_m());
+        assert!((p.ambiguity_range_m() - C / 120e6).abs() < 1e-12);
     }
 
     #[test]

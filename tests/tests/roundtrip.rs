@@ -116,7 +116,7 @@ fn random_scene(rng: &mut impl Rng) -> String {
 /// A built-in profile with random overrides inside the documented ranges,
 /// on a small image so that the property is quick.
 fn random_profile(rng: &mut impl Rng) -> (&'static str, Vec<String>) {
-    let name = ["ideal", "sr3000", "sr4000"][rng.random_range(0..3)];
+    let name = ["ideal", "sr3000", "sr4000", "mlx75027"][rng.random_range(0..4)];
     let (w, h) = (rng.random_range(8..48usize) * 2, rng.random_range(8..40usize) * 2);
     let mut sets = vec![format!("optics.width={w}"), format!("optics.height={h}")];
     // The principal point near the centre of the new size (sr4000 gives its own).

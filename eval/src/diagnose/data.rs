@@ -66,6 +66,9 @@ pub struct Twin {
     /// The baseline: `start` with `sensor.noise` off.
     pub baseline: CameraProfile,
     poses: Vec<TwinPose>,
+    /// The scene's text, for a twin derived from the frames
+    /// ([`super::twin`]): written as `DIR/twin.toml`.
+    pub derived_scene: Option<String>,
 }
 
 impl Twin {
@@ -255,7 +258,7 @@ pub fn load(
     }
     drop(probe);
     let groups = pose_groups(&ds.meta.frames.iter().map(|f| (f.pose.position(), f.pose.rotation())).collect::<Vec<_>>());
-    let twin = Twin { scene, scene_path, start, baseline, poses };
+    let twin = Twin { scene, scene_path, start, baseline, poses, derived_scene: None };
     bar.set_message("reading the measured frames");
     let measured: Vec<Measured> = (0..count)
         .into_par_iter()
@@ -264,9 +267,31 @@ pub fn load(
             Ok(Measured { range: f.channel(channels::RANGE)?.to_vec(), amplitude: f.channel(channels::AMPLITUDE)?.to_vec() })
         })
         .collect::<Result<_>>()?;
+    let times = ds.meta.frames.iter().map(|f| f.time_s).collect();
+    baseline_data(twin, measured, times, groups, train, held, bar)
+}
+
+/// A twin whose scene's own trajectory holds one pose per measured frame,
+/// in order (a twin derived from the frames, [`super::twin`]).
+pub fn own_poses_twin(scene: Scene, scene_path: PathBuf, text: String, start: CameraProfile, frames: usize) -> Twin {
+    let mut baseline = start.clone();
+    baseline.sensor.noise.enabled = false;
+    Twin { scene, scene_path, start, baseline, poses: (0..frames).map(TwinPose::Trajectory).collect(), derived_scene: Some(text) }
+}
+
+/// Renders the twin's baseline and weighs the residuals of `measured`
+/// against it.
+pub fn baseline_data(
+    twin: Twin,
+    measured: Vec<Measured>,
+    times: Vec<f64>,
+    groups: Vec<Vec<usize>>,
+    train: Vec<usize>,
+    held: Vec<usize>,
+    bar: &indicatif::ProgressBar,
+) -> Result<(Twin, Data)> {
     bar.set_message("rendering the baseline");
     let sim = twin.render(&twin.baseline)?;
-    let times = ds.meta.frames.iter().map(|f| f.time_s).collect();
     let mut data = weigh(&twin, measured, sim, times, train, held)?;
     data.groups = groups;
     Ok((twin, data))

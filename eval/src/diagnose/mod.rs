@@ -17,9 +17,12 @@ pub mod causes;
 pub mod data;
 pub mod holdout;
 pub mod output;
+pub mod paper;
 pub mod rank;
 pub mod recording;
+pub mod spatial;
 pub mod spread;
+pub mod twin;
 
 pub use holdout::Holdout;
 
@@ -212,15 +215,30 @@ pub fn run(opts: &Options) -> Result<Diagnosis> {
     if let Some(out) = &opts.out {
         output::check_out_dir(out)?;
     }
-    if let Some(rec) = recording::open(&opts.measured)? {
-        let (d, start) = recording::run(opts, rec)?;
-        if let Some(out) = &opts.out {
-            output::write(out, &d, &start, None)?;
-        }
-        return Ok(d);
-    }
+    let derived = opts.twin.as_deref().and_then(|t| twin::parse(&t.to_string_lossy())).transpose()?;
+    let rec = recording::open(&opts.measured)?;
     let bar = progress(opts.progress);
-    let (twin, data) = data::load(&opts.measured, opts.twin.as_deref(), &opts.camera, &opts.sets, &opts.holdout, &bar)?;
+    let (twin, data) = match (rec, derived) {
+        (Some(rec), Some(diameter)) => twin::load(opts, rec, diameter, &bar)?,
+        (Some(rec), None) => {
+            bar.finish_and_clear();
+            let (d, start) = recording::run(opts, rec)?;
+            if let Some(out) = &opts.out {
+                output::write(out, &d, &start, None, None)?;
+            }
+            return Ok(d);
+        }
+        (None, Some(_)) => {
+            return Err(EvalError::input(
+                "--twin pipe:DIAMETER",
+                format!(
+                    "{} is a dataset: its twin is its scene.toml and its poses (or --twin SCENE); pipe:DIAMETER is for a recording without poses",
+                    opts.measured.display()
+                ),
+            ));
+        }
+        (None, None) => data::load(&opts.measured, opts.twin.as_deref(), &opts.camera, &opts.sets, &opts.holdout, &bar)?,
+    };
     let range0 = data.range_residual();
     let amp0 = data.amp_residual();
     check_match(&data, &range0, &twin)?;
@@ -256,7 +274,7 @@ pub fn run(opts: &Options) -> Result<Diagnosis> {
     };
     bar.finish_and_clear();
     if let Some(out) = &opts.out {
-        output::write(out, &d, &twin.start, Some(&data))?;
+        output::write(out, &d, &twin.start, Some(&data), twin.derived_scene.as_deref())?;
     }
     Ok(d)
 }

@@ -61,6 +61,13 @@ impl Maps {
 /// `dir` may take a diagnosis: it does not exist, is empty, or holds an
 /// earlier `diagnosis.json`.
 pub fn check_out_dir(dir: &Path) -> Result<()> {
+    check_out_dir_marked(dir, "diagnosis.json", Some(FORMAT))
+}
+
+/// `dir` may take a result: it does not exist, is empty, or holds the
+/// file `marker` of an earlier one (a JSON file whose `format` is
+/// `format`, or any file by that name when `format` is `None`).
+pub fn check_out_dir_marked(dir: &Path, marker: &str, format: Option<&str>) -> Result<()> {
     let meta = match std::fs::symlink_metadata(dir) {
         Ok(m) => m,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
@@ -74,11 +81,14 @@ pub fn check_out_dir(dir: &Path) -> Result<()> {
     if entries.next().is_none() {
         return Ok(());
     }
-    let ours = std::fs::read(dir.join("diagnosis.json"))
-        .ok()
-        .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
-        .is_some_and(|v| v.get("format").and_then(|f| f.as_str()) == Some(FORMAT));
-    if ours { Ok(()) } else { Err(refuse("is not empty and holds no earlier diagnosis.json")) }
+    let bytes = std::fs::read(dir.join(marker)).ok();
+    let ours = match format {
+        None => bytes.is_some(),
+        Some(format) => bytes
+            .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+            .is_some_and(|v| v.get("format").and_then(|f| f.as_str()) == Some(format)),
+    };
+    if ours { Ok(()) } else { Err(refuse(&format!("is not empty and holds no earlier {marker}"))) }
 }
 
 /// Diverging colour map: blue (-1) .. white (0) .. red (+1).
@@ -245,8 +255,12 @@ fn report(d: &Diagnosis) -> String {
 
 /// Writes every file of the diagnosis into `dir`; `data` is the twin-based
 /// diagnosis's (the residual maps), `None` for a recording without a twin.
-pub fn write(dir: &Path, d: &Diagnosis, start: &CameraProfile, data: Option<&Data>) -> Result<()> {
+pub fn write(dir: &Path, d: &Diagnosis, start: &CameraProfile, data: Option<&Data>, twin_scene: Option<&str>) -> Result<()> {
     check_out_dir(dir)?;
+    if let Some(text) = twin_scene {
+        std::fs::create_dir_all(dir).map_err(|e| EvalError::io(dir, e))?;
+        write_atomic(&dir.join("twin.toml"), text.as_bytes())?;
+    }
     if let Some(data) = data {
         let maps_dir = dir.join("maps");
         std::fs::create_dir_all(&maps_dir).map_err(|e| EvalError::io(&maps_dir, e))?;

@@ -8,15 +8,32 @@
 //! | a `.toml` sidecar (`format = "tofpipe-measured"`), or a folder holding exactly one | measured NumPy arrays (`tofpipe_core::measured`), the camera standing still |
 //!
 //! A recording has no poses, so no twin can be rendered for it: only the
-//! causes that need none are fitted, which today is the noise law (the
-//! temporal spread of range against amplitude over its frames, all of one
-//! pose). The others name a twin's expected value in their signature and
-//! are listed as not fitted, with why. `--holdout recording:PATH` holds
-//! out another recording of the same camera (the fit is on every frame of
+//! causes that need none are fitted, which today is the noise law. The
+//! others name a twin's expected value in their signature and are listed
+//! as not fitted, with why. `--holdout recording:PATH` holds out another
+//! recording of the same camera (the fit is on every frame of
 //! `--measured`); `every:N` and `frames:A-B` split the recording's own
 //! frames, and need two held-out frames for a held-out spread.
+//!
+//! **Which spread.** A recording is one pose (the camera standing still).
+//! Where its training frames are two or more, the law is fitted to their
+//! temporal spread (`spread`). Where it has a single frame (an averaged
+//! frame, as the MLX75027 sets hold), there is no temporal spread, and the
+//! law is fitted to the spatial spread of that frame (`spatial`: second
+//! differences between neighbouring pixels); the held-out recording is
+//! then binned the same way, and the halves of the consistency check are
+//! the left and right halves of the image. A single frame with `every:N`
+//! or `frames:A-B` is fitted without a held-out check. Which statistic was
+//! used is said in the noise cause's notes, its candidate verdict and the
+//! diagnosis's `twin` line.
+//!
+//! A recording smaller than the profile's frame in both directions (a crop
+//! of the sensor, as the letters set's 640 x 385) is taken, with a note:
+//! the noise law does not depend on the pixel's position.
 
-use super::causes::noise::{self, StaticFrames};
+use super::causes::intrinsics;
+use super::causes::noise::{self, SpreadBins, SpreadStatistic, StaticFrames};
+use super::spatial::{self, Image, Selection};
 use super::spread::FrameView;
 use super::{Candidate, Diagnosis, Holdout, NamedCause, Options, SpreadTable};
 use crate::error::{EvalError, Result};
@@ -109,6 +126,9 @@ pub struct Recorded {
     /// do not).
     pub modulation_hz: Option<f64>,
     pub frames: Vec<super::data::Measured>,
+    /// The whole frames, where they carry per-pixel rays (`x`, `y`, `z`:
+    /// MESA exports), for the `intrinsics` cause.
+    pub rays: Option<Vec<Frame>>,
 }
 
 fn keep(f: &Frame) -> Result<super::data::Measured> {
@@ -121,14 +141,15 @@ pub fn open(path: &Path) -> Result<Option<Recorded>> {
         Input::Dataset(_) => Ok(None),
         Input::Mesa(dir) => {
             let m = MesaFolder::open(&dir)?;
-            let frames =
-                (0..m.len()).map(|i| m.read_frame(i).map_err(EvalError::from).and_then(|f| keep(&f))).collect::<Result<Vec<_>>>()?;
+            let full = (0..m.len()).map(|i| m.read_frame(i).map_err(EvalError::from)).collect::<Result<Vec<_>>>()?;
+            let frames = full.iter().map(keep).collect::<Result<Vec<_>>>()?;
             Ok(Some(Recorded {
                 describe: format!("MESA folder, {} frames (*.dat)", m.len()),
                 width: m.camera.width,
                 height: m.camera.height,
                 modulation_hz: None,
                 frames,
+                rays: Some(full),
                 path: dir,
             }))
         }
@@ -143,6 +164,7 @@ pub fn open(path: &Path) -> Result<Option<Recorded>> {
                 height: r.height(),
                 modulation_hz: Some(r.sidecar().modulation_hz),
                 frames,
+                rays: None,
                 path: sidecar,
             }))
         }
@@ -177,16 +199,23 @@ pub fn run(opts: &Options, rec: Recorded) -> Result<(Diagnosis, CameraProfile)> 
         ));
     }
     let mut start = CameraProfile::load(&opts.camera, &opts.sets)?;
-    if (start.optics.width, start.optics.height) != (rec.width, rec.height) {
+    let (pw, ph) = (start.optics.width, start.optics.height);
+    if rec.width > pw || rec.height > ph {
         return Err(EvalError::input(
             format!("--camera {}", opts.camera),
             format!(
-                "the profile's frames are {} x {} pixels, the recording's {} x {}; give a profile of the measured camera's size",
-                start.optics.width, start.optics.height, rec.width, rec.height
+                "the profile's frames are {pw} x {ph} pixels, the recording's {} x {}; give a profile of the measured camera's size",
+                rec.width, rec.height
             ),
         ));
     }
     let mut notes = Vec::new();
+    if (rec.width, rec.height) != (pw, ph) {
+        notes.push(format!(
+            "the recording's {} x {} frames are taken as a crop of the profile's {pw} x {ph} (the noise law does not depend on the pixel's position)",
+            rec.width, rec.height
+        ));
+    }
     match rec.modulation_hz {
         Some(f) if (f - start.modulation_hz).abs() > 1e-6 * start.modulation_hz => {
             notes.push(format!("the recording modulates at {f} Hz, the profile at {} Hz: the recording's is used", start.modulation_hz));
@@ -196,7 +225,10 @@ pub fn run(opts: &Options, rec: Recorded) -> Result<(Diagnosis, CameraProfile)> 
         None => notes.push(format!("the files do not say the modulation: the profile's {} Hz is assumed", start.modulation_hz)),
     }
     let n = rec.frames.len();
+    let mut sizes = vec![(rec.width, rec.height); n];
     let mut frames = rec.frames;
+    let rays = rec.rays;
+    let mut held_rays: Option<Vec<Frame>> = None;
     let (groups, train, held, holdout_note) = match &opts.holdout {
         Holdout::Recording(other) => {
             let o = open(other)?.ok_or_else(|| {
@@ -205,12 +237,18 @@ pub fn run(opts: &Options, rec: Recorded) -> Result<(Diagnosis, CameraProfile)> 
                     "is a tofpipe dataset; recording:PATH takes a recording without poses",
                 )
             })?;
-            if (o.width, o.height) != (rec.width, rec.height) {
+            // A single-frame recording's spatial spread is binned frame by
+            // frame, so the held-out frames may be another crop of the
+            // sensor; the temporal spread pools pixels of one size.
+            let spatial = n < 2;
+            if (o.width, o.height) != (rec.width, rec.height) && !(spatial && o.width <= pw && o.height <= ph) {
                 return Err(EvalError::input(
                     format!("--holdout {}", opts.holdout),
                     format!("its frames are {} x {}, the measured {} x {}", o.width, o.height, rec.width, rec.height),
                 ));
             }
+            sizes.extend(std::iter::repeat_n((o.width, o.height), o.frames.len()));
+            held_rays = o.rays;
             let m = o.frames.len();
             frames.extend(o.frames);
             (
@@ -220,11 +258,14 @@ pub fn run(opts: &Options, rec: Recorded) -> Result<(Diagnosis, CameraProfile)> 
                 format!("{} ({})", other.display(), o.describe),
             )
         }
+        // one frame: nothing of it can be held out (module docs)
+        _ if n == 1 => (vec![vec![0]], vec![0], Vec::new(), String::new()),
         h => {
             let (t, hd) = h.split_min(n, 2)?;
             (vec![(0..n).collect::<Vec<_>>()], t, hd, String::new())
         }
     };
+    let statistic = if train.len() >= 2 { SpreadStatistic::Temporal } else { SpreadStatistic::Spatial };
     let gate = if start.sensor.confidence.enabled { start.sensor.confidence.min_amplitude_counts } else { 0.0 };
     let mut s = StaticFrames {
         frames: frames.iter().map(|m| FrameView { range: &m.range, amplitude: &m.amplitude }).collect(),
@@ -250,7 +291,13 @@ pub fn run(opts: &Options, rec: Recorded) -> Result<(Diagnosis, CameraProfile)> 
             notes.push(format!("the spread is a function of the amplitude as given (range dependence {v0:.4}; best exponent {p}, {v:.4})"));
         }
     }
-    let assessment = noise::assess(&s, &start);
+    let assessment = match statistic {
+        SpreadStatistic::Temporal => noise::assess(&s, &start),
+        SpreadStatistic::Spatial => {
+            notes.push(spatial_note(train.len()));
+            noise::assess_bins(spatial_bins(&s, &sizes, &train, &held, &start), &start)
+        }
+    };
     let mut candidates = Vec::new();
     let mut causes = Vec::new();
     let mut spread = None;
@@ -301,7 +348,42 @@ pub fn run(opts: &Options, rec: Recorded) -> Result<(Diagnosis, CameraProfile)> 
             cause: "noise".into(),
             explained_fraction: 0.0,
             criterion_delta: 0.0,
-            verdict: "not fitted: fewer than two training frames, or too few amplitude bins above the dark gate".into(),
+            verdict: format!(
+                "not fitted: too few amplitude bins above the dark gate ({} spread of the training frames)",
+                statistic.label()
+            ),
+        });
+    }
+    // The lens, from the per-pixel rays (MESA exports carry them).
+    if let Some(all) = &rays {
+        let pick = |idx: &[usize]| -> Vec<Frame> { idx.iter().filter_map(|&i| all.get(i).cloned()).collect() };
+        let train_f = pick(&train);
+        let held_f = held_rays.take().unwrap_or_else(|| pick(&held));
+        let (verdict, named) = match intrinsics::assess(&train_f, &held_f, &start) {
+            Ok(Some(a)) => {
+                candidates.push(a.candidate(1));
+                (None, a.named().then(|| a.entry(super::causes::Quantity::ReprojectionPx)))
+            }
+            Ok(None) => (Some(intrinsics::NO_RAYS.to_string()), None),
+            Err(e) => (Some(format!("not fitted: {e}")), None),
+        };
+        if let Some(v) = verdict {
+            candidates.push(Candidate {
+                round: 1,
+                cause: intrinsics::NAME.into(),
+                explained_fraction: 0.0,
+                criterion_delta: 0.0,
+                verdict: v,
+            });
+        }
+        causes.extend(named);
+    } else {
+        candidates.push(Candidate {
+            round: 1,
+            cause: intrinsics::NAME.into(),
+            explained_fraction: 0.0,
+            criterion_delta: 0.0,
+            verdict: intrinsics::NO_RAYS.into(),
         });
     }
     for (c, why) in NEEDS_A_TWIN {
@@ -310,11 +392,16 @@ pub fn run(opts: &Options, rec: Recorded) -> Result<(Diagnosis, CameraProfile)> 
             cause: c.into(),
             explained_fraction: 0.0,
             criterion_delta: 0.0,
-            verdict: format!("not fitted: needs a twin ({why})"),
+            verdict: format!("not fitted: needs a twin ({why}; for a camera in a straight pipe, --twin pipe:DIAMETER derives one)"),
         });
     }
-    let used = a_used(&assessment);
-    let px = rec.width * rec.height;
+    let used = match statistic {
+        SpreadStatistic::Temporal => a_used(&assessment),
+        // pixels valid in the training frames (a pixel gives up to two
+        // spatial samples)
+        SpreadStatistic::Spatial => train.iter().map(|&i| valid_pixels(&s.frames[i], s.gate_counts, s.ambiguity_m)).sum(),
+    };
+    let px = rec.width * rec.height * if statistic == SpreadStatistic::Spatial { train.len().max(1) } else { 1 };
     let mut baseline = BTreeMap::new();
     baseline.insert("amplitude_range_exponent".to_string(), s.amplitude_exponent);
     if let Some(a) = &assessment {
@@ -326,8 +413,9 @@ pub fn run(opts: &Options, rec: Recorded) -> Result<(Diagnosis, CameraProfile)> 
         version: 1,
         measured: rec.path.display().to_string(),
         twin: format!(
-            "none: {} without poses; held out: {}",
+            "none: {} without poses; noise law fitted to the {} spread; held out: {}",
             rec.describe,
+            statistic.label(),
             if holdout_note.is_empty() { opts.holdout.to_string() } else { holdout_note }
         ),
         camera: opts.camera.clone(),
@@ -344,6 +432,67 @@ pub fn run(opts: &Options, rec: Recorded) -> Result<(Diagnosis, CameraProfile)> 
         maps: Default::default(),
     };
     Ok((d, start))
+}
+
+/// The note on a spatial fit: what the statistic sees.
+fn spatial_note(frames: usize) -> String {
+    format!(
+        "{} training frame{}: no temporal spread, so the noise law is fitted to the spatial spread (second differences of the range between \
+         neighbouring pixels on smooth surfaces, docs/diagnose.md). In an averaged frame that is the temporal noise of one frame divided by \
+         the square root of the number of frames averaged (unknown), plus the per-pixel fixed pattern and the surface's curvature: the fitted \
+         law is the frame's effective pixel-to-pixel spread, not a single frame's noise",
+        frames,
+        if frames == 1 { "" } else { "s" }
+    )
+}
+
+/// The spatial bins of the training and held-out frames, with the left
+/// and right halves of the training frames' images as the halves.
+fn spatial_bins(s: &StaticFrames, sizes: &[(usize, usize)], train: &[usize], held: &[usize], start: &CameraProfile) -> SpreadBins {
+    let sel = |i: usize, half: u8| {
+        let w = sizes[i].0;
+        Selection {
+            gate_counts: s.gate_counts,
+            ambiguity_m: s.ambiguity_m,
+            amplitude_exponent: s.amplitude_exponent,
+            pixel_angle_rad: start.optics.pixel_pitch_m / start.optics.focal_length_m,
+            columns: match half {
+                1 => (0, w / 2),
+                2 => (w / 2, w),
+                _ => (0, w),
+            },
+        }
+    };
+    let bins_of = |frames: &[usize], half: u8| {
+        // frames of one size and selection are binned together
+        let mut all: Vec<spatial::Difference> = Vec::new();
+        for &i in frames {
+            let img = Image { view: s.frames[i], width: sizes[i].0, height: sizes[i].1 };
+            all.extend(spatial::differences(&img, &sel(i, half)));
+        }
+        let angle = start.optics.pixel_pitch_m / start.optics.focal_length_m;
+        spatial::bins_of_differences(all, angle)
+    };
+    SpreadBins {
+        statistic: SpreadStatistic::Spatial,
+        train: bins_of(train, 0),
+        held: bins_of(held, 0),
+        halves: Some((bins_of(train, 1), bins_of(train, 2))),
+        train_is: "training frames".into(),
+        halves_are: "the training frames' images (left and right)".into(),
+    }
+}
+
+/// Pixels of a frame with a valid range and amplitude above the gate.
+fn valid_pixels(f: &FrameView, gate: f64, ambiguity_m: f64) -> usize {
+    f.range
+        .iter()
+        .zip(f.amplitude)
+        .filter(|(r, a)| {
+            let (r, a) = (**r as f64, **a as f64);
+            r.is_finite() && a.is_finite() && r > 0.0 && r < ambiguity_m && a > gate
+        })
+        .count()
 }
 
 /// Pixels of the training bins.

@@ -37,7 +37,7 @@ pub struct SweepCli {
     /// Scene file (TOML).
     #[arg(long, required = true)]
     pub scene: Option<PathBuf>,
-    /// Camera profile: a built-in name (ideal, sr3000, sr4000) or a .toml file.
+    /// Camera profile: a built-in name (ideal, sr3000, sr4000, mlx75027) or a .toml file.
     #[arg(long, default_value = "ideal")]
     pub camera: String,
     /// A swept parameter and its values, e.g. --param sensor.psf.tail.weight=0,0.01,0.05 or --param scene.defaults.albedo=0.2,0.5 (repeatable; the grid is their Cartesian product, the first --param varying slowest).

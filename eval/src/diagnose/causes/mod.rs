@@ -10,6 +10,7 @@ use std::collections::BTreeMap;
 
 pub mod amplitude_bias;
 pub mod fpn;
+pub mod intrinsics;
 pub mod multipath;
 pub mod noise;
 pub mod psf;
@@ -28,6 +29,9 @@ pub enum Quantity {
     /// `ln(sigma_meas / sigma_law)`: the temporal spread of range per
     /// amplitude bin against the noise law's (the `noise` cause; no twin).
     LogSpread,
+    /// The reprojection error of a recording's per-pixel rays through the
+    /// lens model, px (the `intrinsics` cause; no twin).
+    ReprojectionPx,
 }
 
 impl Quantity {
@@ -36,6 +40,7 @@ impl Quantity {
             Quantity::Range => "range",
             Quantity::LogAmplitude => "log_amplitude",
             Quantity::LogSpread => "log_spread",
+            Quantity::ReprojectionPx => "reprojection_px",
         }
     }
 
@@ -45,7 +50,7 @@ impl Quantity {
         match self {
             Quantity::Range => &d.w_range,
             Quantity::LogAmplitude => &d.w_amp,
-            Quantity::LogSpread => &[],
+            Quantity::LogSpread | Quantity::ReprojectionPx => &[],
         }
     }
 }
@@ -277,7 +282,7 @@ pub fn render_difference(d: &Data, q: Quantity, a: &[super::data::SimFrame], b: 
             if r > 0.0 && r.is_finite() { r.ln() } else { 0.0 }
         }
         // no per-pixel residual: the noise law's is per amplitude bin
-        Quantity::LogSpread => 0.0,
+        Quantity::LogSpread | Quantity::ReprojectionPx => 0.0,
     })
 }
 

@@ -1,7 +1,9 @@
 //! `noise` (`sensor.noise` with `sensor.radiometry`): the camera's
 //! temporal noise law, from the spread of range over several frames of a
 //! static scene ([`crate::diagnose::spread`]). It needs no twin: only
-//! frames of one pose.
+//! frames of one pose. A recording of a single (averaged) frame has its
+//! law fitted to the spread between neighbouring pixels instead
+//! ([`crate::diagnose::spatial`], [`assess_bins`], [`SpreadStatistic`]).
 //!
 //! The sim's law (`sim/src/sensor/noise.rs`; the grasping paper section
 //! II.A, eq. 1, with the sampling window's 2 / pi) for a pixel of
@@ -246,7 +248,42 @@ pub struct Assessment {
     pub fitted: Law,
     pub train_bins: Vec<Bin>,
     pub held_bins: Vec<Bin>,
+    /// The spread the law was fitted to.
+    pub statistic: SpreadStatistic,
     pub fitted_cause: Fitted,
+}
+
+/// Which spread the noise law is fitted to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SpreadStatistic {
+    /// Over the frames of one pose (`spread`).
+    Temporal,
+    /// Between neighbouring pixels of one frame (`spatial`).
+    Spatial,
+}
+
+impl SpreadStatistic {
+    pub fn label(self) -> &'static str {
+        match self {
+            SpreadStatistic::Temporal => "temporal",
+            SpreadStatistic::Spatial => "spatial",
+        }
+    }
+}
+
+/// The binned spread a law is fitted to: the training bins, the held-out
+/// bins, and the bins of the training data's two halves (for the
+/// consistency check; `None` where there are no halves).
+pub struct SpreadBins {
+    pub statistic: SpreadStatistic,
+    pub train: Vec<Bin>,
+    pub held: Vec<Bin>,
+    pub halves: Option<(Vec<Bin>, Vec<Bin>)>,
+    /// What the training bins are, for the notes ("training frames").
+    pub train_is: String,
+    /// What the halves are, for the notes ("the training frames").
+    pub halves_are: String,
 }
 
 /// Fits the law on the training frames of `s` from the starting profile
@@ -256,19 +293,35 @@ pub fn assess(s: &StaticFrames, start: &CameraProfile) -> Option<Assessment> {
     if !s.has_spread(&s.train) {
         return None;
     }
+    let (ha, hb) = halves(&s.train, &s.times);
+    let bins = SpreadBins {
+        statistic: SpreadStatistic::Temporal,
+        train: s.bins_of(&s.train),
+        held: s.bins_of(&s.held),
+        halves: Some((s.bins_of(&ha), s.bins_of(&hb))),
+        train_is: "training frames".into(),
+        halves_are: "the training frames".into(),
+    };
+    assess_bins(bins, start)
+}
+
+/// Fits the law to binned spreads (`assess` for the temporal spread of
+/// static frames; the spatial spread of single frames,
+/// `diagnose::spatial`, comes here directly); `None` with too few bins.
+pub fn assess_bins(bins: SpreadBins, start: &CameraProfile) -> Option<Assessment> {
+    let SpreadBins { statistic, train: train_bins, held: held_bins, halves, train_is, halves_are } = bins;
     let law0 = Law::of(start);
     let qmin = quantisation(start);
-    let train_bins = s.bins_of(&s.train);
     let law = fit_law(&train_bins, &law0, qmin)?;
     let e0 = start.sensor.radiometry.electrons_per_count;
     let (e, r) = parameters_of(&law, start);
-    let (ha, hb) = halves(&s.train, &s.times);
-    let half = |f: &[usize]| fit_law(&s.bins_of(f), &law0, qmin);
-    let (la, lb) = (half(&ha), half(&hb));
+    let (la, lb) = match &halves {
+        Some((a, b)) => (fit_law(a, &law0, qmin), fit_law(b, &law0, qmin)),
+        None => (None, None),
+    };
     let halves = la.zip(lb).map(|(a, b)| (parameters_of(&a, start).0 - e0, parameters_of(&b, start).0 - e0));
     let (before, _) = log_ssr(&train_bins, &law0);
     let (after, _) = log_ssr(&train_bins, &law);
-    let held_bins = s.bins_of(&s.held);
     let held_out = HeldOut { quantity: Quantity::LogSpread, rms_before: log_rms(&held_bins, &law0), rms_after: log_rms(&held_bins, &law) };
     let change = {
         let v: Vec<f64> = train_bins.iter().map(|b| (law.sigma_m(b.amplitude) / law0.sigma_m(b.amplitude)).ln().powi(2)).collect();
@@ -276,7 +329,8 @@ pub fn assess(s: &StaticFrames, start: &CameraProfile) -> Option<Assessment> {
     };
     let mut notes = vec![
         format!(
-            "temporal spread over {} amplitude bins of {:.0} - {:.0} counts (training frames); held-out bins: {}",
+            "{} spread over {} amplitude bins of {:.0} - {:.0} counts ({train_is}); held-out bins: {}",
+            statistic.label(),
             train_bins.len(),
             train_bins.first().map_or(f64::NAN, |b| b.amplitude),
             train_bins.last().map_or(f64::NAN, |b| b.amplitude),
@@ -293,7 +347,12 @@ pub fn assess(s: &StaticFrames, start: &CameraProfile) -> Option<Assessment> {
         notes.push("the starting profile has sensor.noise off; its parameters were taken as the starting law".into());
     }
     if held_bins.is_empty() {
-        notes.push("no held-out check: no pose has two held-out frames (hold out whole groups, e.g. every:2 or recording:PATH)".into());
+        notes.push(match statistic {
+            SpreadStatistic::Temporal => {
+                "no held-out check: no pose has two held-out frames (hold out whole groups, e.g. every:2 or recording:PATH)".into()
+            }
+            SpreadStatistic::Spatial => "no held-out check: give another recording of the camera (recording:PATH)".into(),
+        });
     }
     // The halves' consistency, on the law's prediction: alpha and beta
     // trade off against each other where one term dominates, and the
@@ -306,11 +365,11 @@ pub fn assess(s: &StaticFrames, start: &CameraProfile) -> Option<Assessment> {
     };
     let disagreement = la.zip(lb).map(|(a, b)| rms_log(&a, &b));
     if disagreement.is_none() {
-        notes.push("no consistency check: a half of the training frames has too few amplitude bins".into());
+        notes.push(format!("no consistency check: a half of {halves_are} has too few amplitude bins"));
     }
     if let Some(dis) = disagreement {
         notes.push(format!(
-            "the laws fitted on the two halves of the training frames differ by {:.1} % rms over the bins (electrons_per_count change {:.4} against {:.4})",
+            "the laws fitted on the two halves of {halves_are} differ by {:.1} % rms over the bins (electrons_per_count change {:.4} against {:.4})",
             100.0 * dis,
             halves.map_or(f64::NAN, |h| h.0),
             halves.map_or(f64::NAN, |h| h.1)
@@ -325,7 +384,7 @@ pub fn assess(s: &StaticFrames, start: &CameraProfile) -> Option<Assessment> {
     } else {
         match disagreement {
             Some(dis) if dis > crate::diagnose::rank::MAX_HALF_DISAGREEMENT * change => Some(format!(
-                "inconsistent: the laws fitted on the two halves of the training frames differ by {:.1} % rms, more than half the change ({:.1} %)",
+                "inconsistent: the laws fitted on the two halves of {halves_are} differ by {:.1} % rms, more than half the change ({:.1} %)",
                 100.0 * dis,
                 100.0 * change
             )),
@@ -351,7 +410,7 @@ pub fn assess(s: &StaticFrames, start: &CameraProfile) -> Option<Assessment> {
         pixel_map: None,
         block: Some(Block { n: train_bins.len(), ssr_before: before, ssr_after: after, held_out }),
     };
-    Some(Assessment { start: law0, fitted: law, train_bins, held_bins, fitted_cause })
+    Some(Assessment { start: law0, fitted: law, train_bins, held_bins, statistic, fitted_cause })
 }
 
 impl Cause for NoiseCause {
