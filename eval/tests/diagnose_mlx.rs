@@ -29,6 +29,7 @@
 //! The tests skip with a message when the measured folder is absent
 //! (`tofpipe_core::testdata`; `TOFPIPE_REQUIRE_MEASURED=1` fails instead).
 
+mod common;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use tofpipe_eval::diagnose::spatial::{self, Image, Selection};
@@ -71,22 +72,8 @@ fn staged(tmp: &Path, root: &Path, set: &str, file: &str) -> PathBuf {
     sidecar
 }
 
-/// A wall at the closed end of a pipe 8 m wide (it fills the 77 x 62
-/// degree view), the camera standing still at each distance.
 fn wall_scene(dir: &Path, albedo: f64) -> PathBuf {
-    let mut t = format!(
-        "format = \"tofpipe-scene\"\nversion = 1\nname = \"wall_{albedo}\"\ndescription = \"a wall of albedo {albedo} filling the view\"\nseed = 1\n\n\
-         [defaults]\ndiameter_m = 8.0\nalbedo = {albedo}\n\n\
-         [[nodes]]\nid = \"entrance\"\nposition = [0.0, 0.0, 0.0]\nend = \"open\"\n\n\
-         [[nodes]]\nid = \"wall\"\nposition = [6.0, 0.0, 0.0]\nend = \"closed\"\n\n\
-         [[pipes]]\nid = \"room\"\nfrom = \"entrance\"\nto = \"wall\"\n\n[trajectory]\nfps = 1.0\n\n"
-    );
-    for d in DISTANCES_M {
-        t += &format!("[[trajectory.poses]]\nposition = [{}, 0.0, 0.0]\nlook_at = [6.0, 0.0, 0.0]\n\n", 6.0 - d);
-    }
-    let p = dir.join(format!("wall_{albedo}.toml"));
-    std::fs::write(&p, t).unwrap();
-    p
+    common::wall_scene(dir, albedo, &DISTANCES_M)
 }
 
 /// The spatial bins of one simulated frame per pose through each profile

@@ -19,6 +19,7 @@
 //! The test skips with a message when the measured folder is absent
 //! (`tofpipe_core::testdata`; `TOFPIPE_REQUIRE_MEASURED=1` fails instead).
 
+mod common;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use tofpipe_eval::diagnose::spread::{self, FrameView};
@@ -40,23 +41,8 @@ const ALBEDOS: [f64; 2] = [0.03, 0.1];
 const MEDIAN_TARGET: f64 = 0.30;
 const BIN_FACTOR_TARGET: f64 = 2.0;
 
-/// A wall at the closed end of a pipe 8 m wide (so that it fills the
-/// sr4000's 44 x 35 degree view at 3 m), the camera standing still at
-/// each distance.
 fn wall_scene(dir: &Path, albedo: f64) -> PathBuf {
-    let mut t = format!(
-        "format = \"tofpipe-scene\"\nversion = 1\nname = \"wall_{albedo}\"\ndescription = \"a wall of albedo {albedo} filling the view\"\nseed = 1\n\n\
-         [defaults]\ndiameter_m = 8.0\nalbedo = {albedo}\n\n\
-         [[nodes]]\nid = \"entrance\"\nposition = [0.0, 0.0, 0.0]\nend = \"open\"\n\n\
-         [[nodes]]\nid = \"wall\"\nposition = [6.0, 0.0, 0.0]\nend = \"closed\"\n\n\
-         [[pipes]]\nid = \"room\"\nfrom = \"entrance\"\nto = \"wall\"\n\n[trajectory]\nfps = 1.0\n\n"
-    );
-    for d in DISTANCES_M {
-        t += &format!("[[trajectory.poses]]\nposition = [{}, 0.0, 0.0]\nlook_at = [6.0, 0.0, 0.0]\n\n", 6.0 - d);
-    }
-    let p = dir.join(format!("wall_{albedo}.toml"));
-    std::fs::write(&p, t).unwrap();
-    p
+    common::wall_scene(dir, albedo, &DISTANCES_M)
 }
 
 /// The spread bins of the simulated recording through each profile: one
