@@ -151,6 +151,10 @@ pub struct SpreadRow {
 /// frames (`spread`), where some pose has two frames or more.
 #[derive(Debug, Clone, Serialize)]
 pub struct SpreadTable {
+    /// Which spread the bins hold: over the frames of one pose
+    /// (`temporal`) or between neighbouring pixels of one frame
+    /// (`spatial`).
+    pub statistic: causes::noise::SpreadStatistic,
     pub train: Vec<SpreadRow>,
     pub held_out: Vec<SpreadRow>,
 }
@@ -168,7 +172,7 @@ impl SpreadTable {
                 })
                 .collect()
         };
-        SpreadTable { train: rows(&a.train_bins), held_out: rows(&a.held_bins) }
+        SpreadTable { statistic: a.statistic, train: rows(&a.train_bins), held_out: rows(&a.held_bins) }
     }
 }
 

@@ -219,9 +219,12 @@ fn report(d: &Diagnosis) -> String {
         let _ = writeln!(s, "| {} | {} | {:.4} | {:.1} | {} |", c.round, c.cause, c.explained_fraction, c.criterion_delta, c.verdict);
     }
     if let Some(t) = &d.spread {
-        let _ = writeln!(s, "\n## Temporal spread of range against amplitude\n");
-        let _ =
-            writeln!(s, "Per amplitude bin (counts): the spread over frames of one pose (mm) and the noise laws' (docs/diagnose.md).\n");
+        let (title, what) = match t.statistic {
+            super::causes::noise::SpreadStatistic::Temporal => ("Temporal", "over frames of one pose"),
+            super::causes::noise::SpreadStatistic::Spatial => ("Spatial", "between neighbouring pixels of one frame"),
+        };
+        let _ = writeln!(s, "\n## {title} spread of range against amplitude\n");
+        let _ = writeln!(s, "Per amplitude bin (counts): the spread {what} (mm) and the noise laws' (docs/diagnose.md).\n");
         for (name, rows) in [("training", &t.train), ("held-out", &t.held_out)] {
             if rows.is_empty() {
                 continue;
