@@ -49,6 +49,7 @@ pub mod occupancy;
 pub mod path;
 pub mod pipe;
 pub mod plane;
+pub mod primitives;
 pub mod recording;
 pub mod ring;
 pub mod synth;
