@@ -128,18 +128,16 @@ fn check_out_dir(dir: &Path) -> Result<()> {
     crate::diagnose::output::check_out_dir_marked(dir, MARKER, None)
 }
 
-/// The starting profile's value at `key` (a dotted path), if numeric.
+/// The starting profile's entry at `key` (a dotted path).
+fn profile_entry<'a>(table: &'a toml::Table, key: &str) -> Option<&'a toml::Value> {
+    let (head, last) = key.rsplit_once('.').unwrap_or(("", key));
+    let t = head.split('.').filter(|p| !p.is_empty()).try_fold(table, |t, p| t.get(p)?.as_table())?;
+    t.get(last)
+}
+
+/// The starting profile's value at `key`, if numeric.
 fn profile_value(table: &toml::Table, key: &str) -> Option<f64> {
-    let mut parts = key.split('.').peekable();
-    let mut t = table;
-    while let Some(p) = parts.next() {
-        let v = t.get(p)?;
-        if parts.peek().is_none() {
-            return v.as_float().or_else(|| v.as_integer().map(|i| i as f64));
-        }
-        t = v.as_table()?;
-    }
-    None
+    profile_entry(table, key).and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)))
 }
 
 /// Runs the scenes of `keys` with `variant` under `work`, computes every
@@ -249,7 +247,7 @@ pub fn run(opts: &PaperOptions) -> Result<PaperDiagnosis> {
 
 /// Whether the starting profile has stage `name` on.
 fn is_on(table: &toml::Table, name: &str) -> bool {
-    table.get("sensor").and_then(|s| s.get(name)).and_then(|t| t.get("enabled")).and_then(|e| e.as_bool()).unwrap_or(false)
+    profile_entry(table, &format!("sensor.{name}.enabled")).and_then(|e| e.as_bool()).unwrap_or(false)
 }
 
 fn summarise(
