@@ -43,10 +43,13 @@ pub enum Label {
     EndWall = 3,
     /// An obstacle (box or plate): code 4.
     Obstacle = 4,
+    /// A free-standing object of the scene (a plane, box, cylinder, cone
+    /// or sphere of `[[objects]]`; which one is `gt.object`): code 5.
+    Object = 5,
 }
 
 impl Label {
-    pub const ALL: [Label; 5] = [Label::Nothing, Label::PipeWall, Label::BranchOrBend, Label::EndWall, Label::Obstacle];
+    pub const ALL: [Label; 6] = [Label::Nothing, Label::PipeWall, Label::BranchOrBend, Label::EndWall, Label::Obstacle, Label::Object];
 
     pub fn code(self) -> f32 {
         self as u8 as f32

@@ -111,6 +111,9 @@ impl F4 {
 }
 
 impl M4 {
+    /// No lane set.
+    pub const NONE: M4 = M4([0; 4]);
+
     #[inline(always)]
     pub fn any(self) -> bool {
         (self.0[0] | self.0[1] | self.0[2] | self.0[3]) != 0

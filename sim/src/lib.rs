@@ -4,8 +4,11 @@
 //!   line and field.
 //! * [`network`]: the pipe network built from a scene: runs, bends,
 //!   junctions, end caps, obstacles, in world coordinates.
-//! * [`geometry`]: analytic primitives (cylinder, torus section, disk, box)
-//!   in an obvhs BVH; the free space is the union of the pipe interiors.
+//! * [`geometry`]: analytic primitives in an obvhs BVH, one kind a file
+//!   (`geometry/{cylinder,torus,disk,boxes,triangle,sphere,cone,rect}.rs`:
+//!   bounds, interior test, scalar and SIMD-lane intersection side by
+//!   side, tessellation), joined in one list in `geometry/shape.rs`; the
+//!   free space is the union of the pipe interiors.
 //! * [`deform`]: dents, bulges, ovality; tessellated deformed runs and
 //!   rectangular ducts.
 //! * [`pattern`]: albedo patterns on walls (cracks, corrosion, roots).

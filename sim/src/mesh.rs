@@ -23,7 +23,7 @@
 //! constant albedo.
 
 use crate::error::{Result, SimError};
-use crate::geometry::{Owner, Primitive, SceneGeometry, Shape};
+use crate::geometry::{Owner, Primitive, SceneGeometry};
 use crate::network::Network;
 use glam::DVec3;
 use std::io::Write;
@@ -44,8 +44,21 @@ pub struct Mesh {
     pub bulge_m: f64,
 }
 
+/// How far a primitive's facets may lie from its true surface (m): in
+/// front of it (on the free-space side) and behind it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Facets {
+    pub front_m: f64,
+    pub behind_m: f64,
+}
+
+impl Facets {
+    /// Facets on the surface itself (flat primitives).
+    pub const EXACT: Facets = Facets { front_m: 0.0, behind_m: 0.0 };
+}
+
 impl Mesh {
-    fn tri(&mut self, a: DVec3, b: DVec3, c: DVec3, albedo: f64, owner: Owner) {
+    pub(crate) fn tri(&mut self, a: DVec3, b: DVec3, c: DVec3, albedo: f64, owner: Owner) {
         let i = self.vertices.len() as u32;
         self.vertices.extend([a, b, c]);
         self.triangles.push([i, i + 1, i + 2]);
@@ -55,11 +68,32 @@ impl Mesh {
 
     /// Adds a quad (a, b, c, d in order) as two triangles whose normal is
     /// `(b - a) x (d - a)`, flipped to face `towards` where given.
-    fn quad(&mut self, q: [DVec3; 4], facing: DVec3, albedo: f64, owner: Owner) {
+    pub(crate) fn quad(&mut self, q: [DVec3; 4], facing: DVec3, albedo: f64, owner: Owner) {
         let n = (q[1] - q[0]).cross(q[3] - q[0]);
         let q = if n.dot(facing) < 0.0 { [q[0], q[3], q[2], q[1]] } else { q };
         self.tri(q[0], q[1], q[2], albedo, owner);
         self.tri(q[0], q[2], q[3], albedo, owner);
+    }
+
+    /// A triangle turned to face `facing`.
+    pub(crate) fn tri_facing(&mut self, t: [DVec3; 3], facing: DVec3, albedo: f64, owner: Owner) {
+        if (t[1] - t[0]).cross(t[2] - t[0]).dot(facing) < 0.0 {
+            self.tri(t[0], t[2], t[1], albedo, owner);
+        } else {
+            self.tri(t[0], t[1], t[2], albedo, owner);
+        }
+    }
+
+    /// [`Mesh::quad`], or one triangle where two corners coincide (a
+    /// cone's apex).
+    pub(crate) fn quad_or_tri(&mut self, q: [DVec3; 4], facing: DVec3, albedo: f64, owner: Owner) {
+        if q[0] == q[3] {
+            self.tri_facing([q[0], q[1], q[2]], facing, albedo, owner);
+        } else if q[1] == q[2] {
+            self.tri_facing([q[0], q[1], q[3]], facing, albedo, owner);
+        } else {
+            self.quad(q, facing, albedo, owner);
+        }
     }
 
     /// Writes a binary little-endian PLY (float x, y, z; uchar/int faces),
@@ -104,88 +138,15 @@ pub fn tessellate(net: &Network, segments: usize) -> Result<Mesh> {
     }
     let geom = SceneGeometry::from_network(net);
     let mut mesh = Mesh::default();
-    let dpsi = std::f64::consts::TAU / segments as f64;
-    let mut max_r: f64 = 0.0;
-    let (mut bend_in, mut bend_out): (f64, f64) = (0.0, 0.0);
+    let (mut front, mut behind): (f64, f64) = (0.0, 0.0);
     for (pi, p) in geom.prims.iter().enumerate() {
         let start = mesh.triangles.len();
-        match &p.shape {
-            Shape::Cylinder { a, u, len, r } => {
-                max_r = max_r.max(*r);
-                let e1 = u.any_orthonormal_vector();
-                let e2 = u.cross(e1);
-                let rings = ((len / (4.0 * r * dpsi)).ceil() as usize).max(1);
-                let at = |i: usize, j: usize| {
-                    let s = len * i as f64 / rings as f64;
-                    let psi = dpsi * j as f64;
-                    *a + *u * s + (e1 * psi.cos() + e2 * psi.sin()) * *r
-                };
-                for i in 0..rings {
-                    for j in 0..segments {
-                        let q = [at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1)];
-                        let mid = (q[0] + q[2]) * 0.5;
-                        let axis_pt = *a + *u * (mid - *a).dot(*u);
-                        mesh.quad(q, axis_pt - mid, p.albedo, p.owner);
-                    }
-                }
-            }
-            Shape::Torus { c, n, e1, e2, major, minor, angle } => {
-                max_r = max_r.max(*minor);
-                let steps = ((angle / dpsi).ceil() as usize).max(1);
-                let chord = 1.0 - (angle / steps as f64 / 2.0).cos();
-                bend_in = bend_in.max((major + minor) * chord);
-                bend_out = bend_out.max((major - minor) * chord);
-                let at = |i: usize, j: usize| {
-                    let phi = angle * i as f64 / steps as f64;
-                    let radial = *e1 * phi.cos() + *e2 * phi.sin();
-                    let psi = dpsi * j as f64;
-                    *c + radial * *major + (radial * psi.cos() + *n * psi.sin()) * *minor
-                };
-                for i in 0..steps {
-                    for j in 0..segments {
-                        let q = [at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1)];
-                        let mid = (q[0] + q[2]) * 0.5;
-                        let radial = {
-                            let v = mid - *c;
-                            (v - *n * v.dot(*n)).normalize()
-                        };
-                        mesh.quad(q, *c + radial * *major - mid, p.albedo, p.owner);
-                    }
-                }
-            }
-            Shape::Disk { c, n, r } => {
-                let e1 = n.any_orthonormal_vector();
-                let e2 = n.cross(e1);
-                // End caps: `n` points from the end node back into the run;
-                // plate faces: `n` is the face's outward normal. Either way
-                // the front side is `n`.
-                let facing = *n;
-                for j in 0..segments {
-                    let (p0, p1) = (dpsi * j as f64, dpsi * (j + 1) as f64);
-                    let a = *c + (e1 * p0.cos() + e2 * p0.sin()) * *r;
-                    let b = *c + (e1 * p1.cos() + e2 * p1.sin()) * *r;
-                    let (a, b) = if (a - *c).cross(b - *c).dot(facing) < 0.0 { (b, a) } else { (a, b) };
-                    mesh.tri(*c, a, b, p.albedo, p.owner);
-                }
-            }
-            Shape::Triangle { a, b, c, .. } => mesh.tri(*a, *b, *c, p.albedo, p.owner),
-            Shape::Box { c, axes, half } => {
-                for k in 0..3 {
-                    for s in [-1.0, 1.0] {
-                        let n = axes[k] * s;
-                        let (u, v) = (axes[(k + 1) % 3] * half[(k + 1) % 3], axes[(k + 2) % 3] * half[(k + 2) % 3]);
-                        let f = *c + n * half[k];
-                        mesh.quad([f - u - v, f + u - v, f + u + v, f - u + v], n, p.albedo, p.owner);
-                    }
-                }
-            }
-        }
+        let f = p.shape.tessellate(segments, p.albedo, p.owner, &mut mesh);
+        (front, behind) = (front.max(f.front_m), behind.max(f.behind_m));
         clip(&geom, pi, p, &mut mesh, start);
     }
-    // A facet of a split quad deviates from the surface at most at its
-    // diagonal's midpoint, by the two directions' sagittas added.
-    mesh.sagitta_m = max_r * (1.0 - (dpsi / 2.0).cos()) + bend_in;
-    mesh.bulge_m = bend_out;
+    mesh.sagitta_m = front;
+    mesh.bulge_m = behind;
     // Triangles of the geometry itself (crate::deform): deformed runs lie
     // within its tolerance of their surface on either side; rect bends'
     // chords in front of the outer walls and behind the inner ones.

@@ -67,7 +67,7 @@ fn straight_mesh_agrees_with_analytic_within_the_sagitta() {
 #[test]
 fn triangle_is_one_sided_and_exact() {
     let tri = |a, b, c| Primitive {
-        shape: Shape::Triangle { a, b, c, two_sided: false },
+        shape: Shape::Triangle(tofpipe_sim::geometry::Triangle { a, b, c, two_sided: false }),
         albedo: 0.5,
         owner: Owner::Obstacle(0),
         clip: Vec::new(),

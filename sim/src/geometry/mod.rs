@@ -21,13 +21,31 @@
 //! Albedo: [`SceneGeometry::albedo_at`] is a primitive's albedo, unless an
 //! albedo pattern of its run ([`crate::pattern`]) covers the point.
 
+pub mod boxes;
+pub mod cone;
+pub mod cylinder;
+pub mod disk;
+pub mod rect;
+pub mod shape;
+pub mod sphere;
+pub mod torus;
+pub mod triangle;
+
+pub use boxes::Cuboid;
+pub use cone::Frustum;
+pub use cylinder::Cylinder;
+pub use disk::Disk;
+pub use rect::Rect;
+pub use shape::{Roots4, Shape, Surface};
+pub use sphere::Sphere;
+pub use torus::Torus;
+pub use triangle::Triangle;
+
 use crate::deform;
 use crate::lanes::{F4, V4};
 use crate::network::{Network, NodeKind, Section};
 use crate::pattern::WallPatterns;
-use crate::quartic;
 use crate::scene::ObstacleKind;
-use crate::sensor::trig;
 use glam::{DVec3, Vec3A};
 use obvhs::{BvhBuildParams, aabb::Aabb, cwbvh::CwBvh, ray::Ray};
 use tofpipe_core::frame::Label;
@@ -37,24 +55,6 @@ use tofpipe_core::frame::Label;
 /// the two surfaces touch) stay closed.
 pub const INTERIOR_EPS: f64 = 1e-9;
 
-#[derive(Debug, Clone)]
-pub enum Shape {
-    /// Finite open cylinder from `a` along unit `u` for `len`, radius `r`.
-    Cylinder { a: DVec3, u: DVec3, len: f64, r: f64 },
-    /// Torus section: centre, unit normal `n`, in-plane unit `e1` (towards
-    /// the arc start) and `e2` (tangent at the start), arc angle `angle`.
-    Torus { c: DVec3, n: DVec3, e1: DVec3, e2: DVec3, major: f64, minor: f64, angle: f64 },
-    /// Flat disk: centre, unit normal, radius.
-    Disk { c: DVec3, n: DVec3, r: f64 },
-    /// Oriented box: centre, unit axes, half extents.
-    Box { c: DVec3, axes: [DVec3; 3], half: [f64; 3] },
-    /// Triangle `a, b, c` with its front side towards `(b - a) x (c - a)`
-    /// (in [`crate::mesh`] triangles face the free space). One-sided: rays
-    /// reaching its back pass through; `two_sided`: both sides are hit
-    /// and reflect alike (as a two-sided Lambertian BSDF in other renderers).
-    Triangle { a: DVec3, b: DVec3, c: DVec3, two_sided: bool },
-}
-
 /// What a primitive belongs to, for labels and truth.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Owner {
@@ -62,6 +62,8 @@ pub enum Owner {
     Bend(usize),
     Cap(usize),
     Obstacle(usize),
+    /// A free-standing object of the scene (`[[objects]]`, [`crate::objects`]).
+    Object(usize),
 }
 
 #[derive(Debug, Clone)]
@@ -146,232 +148,13 @@ impl Hits4 {
 impl Primitive {
     /// World-space bounds (lo, hi).
     pub fn bounds(&self) -> (DVec3, DVec3) {
-        match &self.shape {
-            Shape::Cylinder { a, u, len, r } => {
-                let b = *a + *u * *len;
-                let e = DVec3::new((1.0 - u.x * u.x).max(0.0).sqrt(), (1.0 - u.y * u.y).max(0.0).sqrt(), (1.0 - u.z * u.z).max(0.0).sqrt())
-                    * *r;
-                (a.min(b) - e, a.max(b) + e)
-            }
-            Shape::Torus { c, n, e1, e2, major, minor, angle } => {
-                // Bound the arc by sampling it, then pad by the tube radius.
-                let mut lo = DVec3::splat(f64::INFINITY);
-                let mut hi = DVec3::splat(f64::NEG_INFINITY);
-                let steps = 64;
-                for i in 0..=steps {
-                    let phi = angle * i as f64 / steps as f64;
-                    let p = *c + *major * (phi.cos() * *e1 + phi.sin() * *e2);
-                    lo = lo.min(p);
-                    hi = hi.max(p);
-                }
-                // Sampling error of the chord is at most R (1 - cos(dphi/2)).
-                let sag = major * (1.0 - (angle / steps as f64 / 2.0).cos());
-                let _ = n;
-                (lo - (minor + sag), hi + (minor + sag))
-            }
-            Shape::Disk { c, n, r } => {
-                let e = DVec3::new((1.0 - n.x * n.x).max(0.0).sqrt(), (1.0 - n.y * n.y).max(0.0).sqrt(), (1.0 - n.z * n.z).max(0.0).sqrt())
-                    * *r;
-                (*c - e, *c + e)
-            }
-            Shape::Box { c, axes, half } => {
-                let e = DVec3::new(
-                    (0..3).map(|k| (axes[k].x * half[k]).abs()).sum(),
-                    (0..3).map(|k| (axes[k].y * half[k]).abs()).sum(),
-                    (0..3).map(|k| (axes[k].z * half[k]).abs()).sum(),
-                );
-                (*c - e, *c + e)
-            }
-            Shape::Triangle { a, b, c, .. } => (a.min(*b).min(*c), a.max(*b).max(*c)),
-        }
+        self.shape.bounds()
     }
 
     /// True if `p` is strictly inside this pipe primitive's interior.
+    #[inline(always)]
     pub fn contains(&self, p: DVec3) -> bool {
-        match &self.shape {
-            Shape::Cylinder { a, u, len, r } => {
-                let q = p - *a;
-                let s = q.dot(*u);
-                s > INTERIOR_EPS && s < len - INTERIOR_EPS && (q - *u * s).length_squared() < (r - INTERIOR_EPS).powi(2)
-            }
-            Shape::Torus { c, n, e1, e2, major, minor, angle } => {
-                let q = p - *c;
-                let z = q.dot(*n);
-                let (x, y) = (q.dot(*e1), q.dot(*e2));
-                let phi = trig::atan2(y, x);
-                if phi < 1e-12 || phi > angle - 1e-12 {
-                    return false;
-                }
-                let rho = (x * x + y * y).sqrt() - major;
-                rho * rho + z * z < (minor - INTERIOR_EPS).powi(2)
-            }
-            _ => false,
-        }
-    }
-
-    /// Calls `visit` on the roots (ray parameters) of the ray with this
-    /// primitive's surface in `(tmin, tmax)`, ascending, with the outward
-    /// surface normal, until `visit` accepts one (returns true).
-    fn candidates(&self, o: DVec3, d: DVec3, tmin: f64, tmax: f64, mut visit: impl FnMut(f64, DVec3) -> bool) {
-        match &self.shape {
-            Shape::Cylinder { a, u, len, r } => {
-                let w = o - *a;
-                let (dd, wd) = (d.dot(*u), w.dot(*u));
-                let dp = d - *u * dd;
-                let wp = w - *u * wd;
-                let qa = dp.length_squared();
-                if qa < 1e-300 {
-                    return;
-                }
-                let qb = dp.dot(wp);
-                let qc = wp.length_squared() - r * r;
-                let disc = qb * qb - qa * qc;
-                if disc < 0.0 {
-                    return;
-                }
-                // Numerically stable quadratic roots.
-                let sq = disc.sqrt();
-                let q = -(qb + qb.signum() * sq);
-                let (mut t0, mut t1) = if q == 0.0 { (-qb / qa, -qb / qa) } else { (q / qa, qc / q) };
-                if t0 > t1 {
-                    std::mem::swap(&mut t0, &mut t1);
-                }
-                for t in [t0, t1] {
-                    if t > tmin && t < tmax {
-                        let s = wd + t * dd;
-                        if (0.0..=*len).contains(&s) {
-                            let p = o + d * t;
-                            let radial = p - *a - *u * s;
-                            if visit(t, radial * (1.0 / *r)) {
-                                return;
-                            }
-                        }
-                    }
-                }
-            }
-            Shape::Torus { c, n, e1, e2, major, minor, angle } => {
-                // Local frame: x = e1, y = e2, z = n. Start the ray near the
-                // torus (at the entry of its bounding sphere) to keep the
-                // quartic well conditioned, then shift back.
-                let ol = o - *c;
-                let bound = major + minor;
-                let b = ol.dot(d);
-                let disc = b * b - (ol.length_squared() - bound * bound);
-                if disc < 0.0 {
-                    return;
-                }
-                let sq = disc.sqrt();
-                let (s0, s1) = ((-b - sq).max(tmin), (-b + sq).min(tmax));
-                if s0 >= s1 {
-                    return;
-                }
-                let shift = s0;
-                let p0 = ol + d * shift;
-                let (ox, oy, oz) = (p0.dot(*e1), p0.dot(*e2), p0.dot(*n));
-                let (dx, dy, dz) = (d.dot(*e1), d.dot(*e2), d.dot(*n));
-                let (rr, r2) = (major * major, minor * minor);
-                let k = ox * ox + oy * oy + oz * oz + rr - r2;
-                let e = ox * dx + oy * dy + oz * dz;
-                let coeffs = [
-                    1.0,
-                    4.0 * e,
-                    4.0 * e * e + 2.0 * k - 4.0 * rr * (dx * dx + dy * dy),
-                    4.0 * e * k - 8.0 * rr * (ox * dx + oy * dy),
-                    k * k - 4.0 * rr * (ox * ox + oy * oy),
-                ];
-                quartic::for_each_root_in(&coeffs, 0.0, s1 - shift, |tl| {
-                    let t = tl + shift;
-                    if t <= tmin || t >= tmax {
-                        return false;
-                    }
-                    let q = ol + d * t;
-                    let (x, y) = (q.dot(*e1), q.dot(*e2));
-                    let phi = trig::atan2(y, x);
-                    if phi < 0.0 || phi > *angle {
-                        return false;
-                    }
-                    let rho = (x * x + y * y).sqrt();
-                    let centre_pt = (*e1 * x + *e2 * y) * (major / rho);
-                    visit(t, (q - centre_pt).normalize())
-                });
-            }
-            Shape::Disk { c, n, r } => {
-                let den = d.dot(*n);
-                if den.abs() < 1e-300 {
-                    return;
-                }
-                let t = (*c - o).dot(*n) / den;
-                if t > tmin && t < tmax && (o + d * t - *c).length_squared() <= r * r {
-                    visit(t, *n);
-                }
-            }
-            Shape::Box { c, axes, half } => {
-                let (mut t0, mut t1) = (tmin, tmax);
-                let (mut n0, mut n1) = (DVec3::ZERO, DVec3::ZERO);
-                let oc = o - *c;
-                for k in 0..3 {
-                    let (ok, dk) = (oc.dot(axes[k]), d.dot(axes[k]));
-                    if dk.abs() < 1e-300 {
-                        if ok.abs() > half[k] {
-                            return;
-                        }
-                        continue;
-                    }
-                    let (mut ta, mut tb) = ((-half[k] - ok) / dk, (half[k] - ok) / dk);
-                    let mut na = -axes[k];
-                    if ta > tb {
-                        std::mem::swap(&mut ta, &mut tb);
-                        na = axes[k];
-                    }
-                    if ta > t0 {
-                        t0 = ta;
-                        n0 = na;
-                    }
-                    if tb < t1 {
-                        t1 = tb;
-                        n1 = -na;
-                    }
-                    if t0 > t1 {
-                        return;
-                    }
-                }
-                if t0 > tmin && n0 != DVec3::ZERO && visit(t0, n0) {
-                    return;
-                }
-                if t1 < tmax && t1 > tmin && n1 != DVec3::ZERO {
-                    visit(t1, n1);
-                }
-            }
-            Shape::Triangle { a, b, c, two_sided } => {
-                // Moller-Trumbore in f64; back faces (d . n >= 0) are culled
-                // unless two-sided.
-                let (e1, e2) = (*b - *a, *c - *a);
-                let n = e1.cross(e2);
-                if !two_sided && d.dot(n) >= 0.0 {
-                    return;
-                }
-                let pv = d.cross(e2);
-                let det = e1.dot(pv);
-                if det == 0.0 {
-                    return;
-                }
-                let inv = 1.0 / det;
-                let tv = o - *a;
-                let u = tv.dot(pv) * inv;
-                if !(0.0..=1.0).contains(&u) {
-                    return;
-                }
-                let qv = tv.cross(e1);
-                let v = d.dot(qv) * inv;
-                if v < 0.0 || u + v > 1.0 {
-                    return;
-                }
-                let t = e2.dot(qv) * inv;
-                if t > tmin && t < tmax {
-                    visit(t, n.normalize());
-                }
-            }
-        }
+        self.shape.contains(p)
     }
 }
 
@@ -449,7 +232,7 @@ impl SceneGeometry {
     pub fn from_network(net: &Network) -> SceneGeometry {
         let mut prims = Vec::new();
         let tri = |t: [DVec3; 3], albedo: f64, owner: Owner| Primitive {
-            shape: Shape::Triangle { a: t[0], b: t[1], c: t[2], two_sided: false },
+            shape: Shape::Triangle(Triangle { a: t[0], b: t[1], c: t[2], two_sided: false }),
             albedo,
             owner,
             clip: Vec::new(),
@@ -462,7 +245,7 @@ impl SceneGeometry {
             }
             match r.section {
                 Section::Round if r.deform.is_none() => prims.push(Primitive {
-                    shape: Shape::Cylinder { a, u: r.dir, len, r: r.radius },
+                    shape: Shape::Cylinder(Cylinder::pipe(a, r.dir, len, r.radius)),
                     albedo: r.albedo,
                     owner: Owner::Run(ri),
                     clip: Vec::new(),
@@ -485,7 +268,7 @@ impl SceneGeometry {
             match &n.kind {
                 NodeKind::Bend(b) => match &b.rect {
                     None => prims.push(Primitive {
-                        shape: Shape::Torus {
+                        shape: Shape::Torus(Torus {
                             c: b.centre,
                             n: b.normal,
                             e1: b.e1,
@@ -493,7 +276,7 @@ impl SceneGeometry {
                             major: b.major,
                             minor: b.minor,
                             angle: b.angle,
-                        },
+                        }),
                         albedo: b.albedo,
                         owner: Owner::Bend(ni),
                         clip: Vec::new(),
@@ -523,7 +306,7 @@ impl SceneGeometry {
                     let facing = r.dir_from(ni);
                     match r.section {
                         Section::Round if r.deform.is_none() => prims.push(Primitive {
-                            shape: Shape::Disk { c: n.position, n: facing, r: r.radius },
+                            shape: Shape::Disk(Disk { c: n.position, n: facing, r: r.radius }),
                             albedo: *albedo,
                             owner: Owner::Cap(ni),
                             clip: Vec::new(),
@@ -545,8 +328,7 @@ impl SceneGeometry {
         }
         for (oi, o) in net.obstacles.iter().enumerate() {
             let shape = match o.kind {
-                ObstacleKind::Box => Shape::Box { c: o.centre, axes: o.axes, half: o.half },
-                ObstacleKind::Plate => Shape::Box { c: o.centre, axes: o.axes, half: o.half },
+                ObstacleKind::Box | ObstacleKind::Plate => Shape::Box(Cuboid { c: o.centre, axes: o.axes, half: o.half }),
             };
             let mut p = Primitive { shape, albedo: o.albedo, owner: Owner::Obstacle(oi), clip: Vec::new() };
             if o.kind == ObstacleKind::Plate && net.runs[o.run].section == Section::Round {
@@ -555,7 +337,7 @@ impl SceneGeometry {
                 let r = net.runs[o.run].radius;
                 for s in [-1.0, 1.0] {
                     prims.push(Primitive {
-                        shape: Shape::Disk { c: o.centre + o.axes[0] * (s * o.half[0]), n: o.axes[0] * s, r },
+                        shape: Shape::Disk(Disk { c: o.centre + o.axes[0] * (s * o.half[0]), n: o.axes[0] * s, r }),
                         albedo: o.albedo,
                         owner: Owner::Obstacle(oi),
                         clip: Vec::new(),
@@ -602,7 +384,12 @@ impl SceneGeometry {
         let prims = (0..mesh.triangles.len())
             .map(|i| {
                 let [a, b, c] = mesh.triangle(i);
-                Primitive { shape: Shape::Triangle { a, b, c, two_sided }, albedo: mesh.albedo[i], owner: mesh.owner[i], clip: Vec::new() }
+                Primitive {
+                    shape: Shape::Triangle(Triangle { a, b, c, two_sided }),
+                    albedo: mesh.albedo[i],
+                    owner: mesh.owner[i],
+                    clip: Vec::new(),
+                }
             })
             .collect();
         Self::from_prims(prims)
@@ -614,7 +401,7 @@ impl SceneGeometry {
         // Triangles (meshes) are already cut at junctions: they clip nothing
         // and are clipped by nothing.
         let pipes: Vec<usize> = (0..prims.len())
-            .filter(|&i| matches!(prims[i].owner, Owner::Run(_) | Owner::Bend(_)) && !matches!(prims[i].shape, Shape::Triangle { .. }))
+            .filter(|&i| matches!(prims[i].owner, Owner::Run(_) | Owner::Bend(_)) && !matches!(prims[i].shape, Shape::Triangle(_)))
             .collect();
         let bounds: Vec<(DVec3, DVec3)> = prims.iter().map(|p| p.bounds()).collect();
         let overlap = |i: usize, j: usize| {
@@ -653,7 +440,7 @@ impl SceneGeometry {
     fn visible_hit(&self, id: usize, o: DVec3, d: DVec3, tmin: f64, limit: f64) -> Option<Hit> {
         let p = &self.prims[id];
         let mut hit = None;
-        p.candidates(o, d, tmin, limit, |t, n| {
+        p.shape.candidates(o, d, tmin, limit, |t, n| {
             let point = o + d * t;
             if p.clip.iter().any(|&j| self.prims[j as usize].contains(point)) {
                 return false;
@@ -708,16 +495,15 @@ impl SceneGeometry {
 
     /// Four rays from one origin `o` traced together among `cands` (from
     /// [`Self::cull`] for a pyramid that holds all four): the same hits,
-    /// bit for bit, as four calls of [`Self::trace_among`]. Cylinders and
-    /// disks, the primitives that most primary rays meet, are intersected
-    /// in four SIMD lanes ([`crate::lanes`]) with the scalar code's
-    /// arithmetic; the other shapes, and surfaces that other pipes clip,
-    /// lane by lane by the scalar code.
+    /// bit for bit, as four calls of [`Self::trace_among`]. The kinds with
+    /// lane code ([`Surface::roots4`]: cylinders, disks, spheres and
+    /// rectangles, what most primary rays meet) are intersected in four
+    /// SIMD lanes ([`crate::lanes`]) with the scalar code's arithmetic; the
+    /// others lane by lane by the scalar code.
     #[inline(always)]
     pub fn trace_among4(&self, cands: &[(f64, u32)], o: DVec3, d: &V4, tmin: f64, tmax: F4) -> Hits4 {
         let mut best = Hits4::none(tmax);
         let tmin4 = F4::splat(tmin);
-        let zero = F4::splat(0.0);
         for &(lower, id) in cands {
             // A lane whose hit lies nearer than `lower` can gain nothing
             // here (every root is at least `lower`), so no lane need be
@@ -726,87 +512,42 @@ impl SceneGeometry {
                 break;
             }
             let p = &self.prims[id as usize];
-            match &p.shape {
-                Shape::Cylinder { a, u, len, r } => {
-                    let w = o - *a;
-                    let wd = w.dot(*u);
-                    let wp = w - *u * wd;
-                    let qc = wp.length_squared() - r * r;
-                    let dd = d.dot(*u);
-                    let dp = V4 { x: d.x - u.x * dd, y: d.y - u.y * dd, z: d.z - u.z * dd };
-                    let qa = dp.x * dp.x + dp.y * dp.y + dp.z * dp.z;
-                    let qb = dp.dot(wp);
-                    let disc = qb * qb - qa * qc;
-                    let ok = qa.ge(F4::splat(1e-300)) & disc.ge(zero);
-                    if !ok.any() {
+            let Some(roots) = p.shape.roots4(o, d, tmin4, best.t) else {
+                for k in 0..4 {
+                    if lower > best.t.0[k] {
                         continue;
                     }
-                    let sq = disc.sqrt();
-                    let q = -(qb + qb.signum() * sq);
-                    let q0 = q.eq(zero);
-                    let tq = -qb / qa;
-                    let (t0, t1) = (F4::select(q0, tq, q / qa), F4::select(q0, tq, qc / q));
-                    let swap = t0.gt(t1);
-                    let (t0, t1) = (F4::select(swap, t1, t0), F4::select(swap, t0, t1));
-                    let (s0, s1) = (wd + t0 * dd, wd + t1 * dd);
-                    let lenv = F4::splat(*len);
-                    let v0 = ok & t0.gt(tmin4) & t0.lt(best.t) & s0.ge(zero) & s0.le(lenv);
-                    let v1 = ok & t1.gt(tmin4) & t1.lt(best.t) & s1.ge(zero) & s1.le(lenv);
-                    let v = v0 | v1;
-                    if !v.any() {
-                        continue;
-                    }
-                    let inv_r = 1.0 / *r;
-                    let normal_at = |point: &V4, s: F4| V4 {
-                        x: ((point.x - a.x) - u.x * s) * inv_r,
-                        y: ((point.y - a.y) - u.y * s) * inv_r,
-                        z: ((point.z - a.z) - u.z * s) * inv_r,
-                    };
-                    if p.clip.is_empty() {
-                        // The nearer valid root of each lane.
-                        let (t, s) = (F4::select(v0, t0, t1), F4::select(v0, s0, s1));
-                        let point = d.point_at(o, t);
-                        let n = normal_at(&point, s);
-                        best.set(v, t, id, point, n.facing(d));
-                    } else {
-                        for k in 0..4 {
-                            for (t, s, vk) in [(t0.0[k], s0.0[k], v0.lane(k)), (t1.0[k], s1.0[k], v1.lane(k))] {
-                                if !vk {
-                                    continue;
-                                }
-                                let dk = d.lane(k);
-                                let point = o + dk * t;
-                                if p.clip.iter().any(|&j| self.prims[j as usize].contains(point)) {
-                                    continue;
-                                }
-                                let n = (point - *a - *u * s) * inv_r;
-                                best.set_lane(k, Hit { t, point, normal: if n.dot(dk) > 0.0 { -n } else { n }, prim: id as usize });
-                                break;
-                            }
-                        }
+                    if let Some(h) = self.visible_hit(id as usize, o, d.lane(k), tmin, best.t.0[k]) {
+                        best.set_lane(k, h);
                     }
                 }
-                Shape::Disk { c, n, r } if p.clip.is_empty() => {
-                    let den = d.dot(*n);
-                    let num = (*c - o).dot(*n);
-                    let t = num / den;
-                    let point = d.point_at(o, t);
-                    let (px, py, pz) = (point.x - c.x, point.y - c.y, point.z - c.z);
-                    let v =
-                        den.abs().ge(F4::splat(1e-300)) & t.gt(tmin4) & t.lt(best.t) & (px * px + py * py + pz * pz).le(F4::splat(r * r));
-                    if !v.any() {
-                        continue;
-                    }
-                    best.set(v, t, id, point, V4::splat(*n).facing(d));
-                }
-                _ => {
-                    for k in 0..4 {
-                        if lower > best.t.0[k] {
+                continue;
+            };
+            let [v0, v1] = roots.valid;
+            let v = v0 | v1;
+            if !v.any() {
+                continue;
+            }
+            if p.clip.is_empty() {
+                // The nearer valid root of each lane.
+                let (t, aux) = (F4::select(v0, roots.t[0], roots.t[1]), F4::select(v0, roots.aux[0], roots.aux[1]));
+                let point = d.point_at(o, t);
+                let n = p.shape.normal4(&point, aux);
+                best.set(v, t, id, point, n.facing(d));
+            } else {
+                for k in 0..4 {
+                    for j in 0..2 {
+                        if !roots.valid[j].lane(k) {
                             continue;
                         }
-                        if let Some(h) = self.visible_hit(id as usize, o, d.lane(k), tmin, best.t.0[k]) {
-                            best.set_lane(k, h);
+                        let (t, aux, dk) = (roots.t[j].0[k], roots.aux[j].0[k], d.lane(k));
+                        let point = o + dk * t;
+                        if p.clip.iter().any(|&c| self.prims[c as usize].contains(point)) {
+                            continue;
                         }
+                        let n = p.shape.normal1(point, aux);
+                        best.set_lane(k, Hit { t, point, normal: if n.dot(dk) > 0.0 { -n } else { n }, prim: id as usize });
+                        break;
                     }
                 }
             }
@@ -904,6 +645,7 @@ impl SceneGeometry {
             Owner::Run(_) | Owner::Bend(_) => Label::BranchOrBend,
             Owner::Cap(_) => Label::EndWall,
             Owner::Obstacle(_) => Label::Obstacle,
+            Owner::Object(_) => Label::Object,
         }
     }
 }
