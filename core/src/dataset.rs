@@ -161,6 +161,42 @@ pub struct ObstacleTruth {
     pub size_m: [f64; 3],
 }
 
+/// A free-standing object of the scene (scene version 2 `[[objects]]`) as
+/// the camera sees it: its pose in the camera frame and its shape. Which
+/// pixels see it: `gt.label` = object and `gt.object` = `index`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectTruth {
+    pub id: String,
+    /// Its index among the scene's objects: the value of `gt.object`.
+    pub index: usize,
+    /// "plane", "box", "cylinder", "cone" or "sphere".
+    pub kind: String,
+    /// The object's centre in the camera frame (m).
+    pub centre_m: [f64; 3],
+    /// Its local x, y, z axes in the camera frame (unit vectors): the
+    /// plane's normal, the cylinder's and cone's axis (base to top) is z.
+    pub axes: [[f64; 3]; 3],
+    /// Plane: width (local x) and height (local y); box: x, y, z extents.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub size_m: Option<Vec<f64>>,
+    /// Sphere, cylinder; cone: the base's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius_m: Option<f64>,
+    /// Cone: radius at the top (0 for a full cone).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub top_radius_m: Option<f64>,
+    /// Cylinder and cone: along the axis.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub height_m: Option<f64>,
+    /// A checkerboard albedo: square size (m), the squares counted from the
+    /// corner at local (-w/2, -h/2).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub checkerboard_square_m: Option<f64>,
+    /// Pixels whose centre ray sees the object.
+    pub visible_px: usize,
+}
+
 /// Per-frame truth.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FrameTruth {
@@ -176,6 +212,10 @@ pub struct FrameTruth {
     /// `None` for explicit poses, and in datasets written before it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub route_arc_m: Option<f64>,
+    /// The scene's free-standing objects (scene version 2), every one,
+    /// seen or not; absent in scenes without.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub objects: Vec<ObjectTruth>,
 }
 
 /// One frame's entry in `dataset.json`.

@@ -21,6 +21,9 @@ pub mod channels {
     pub const GT_RANGE_DIRECT: &str = "gt.range_direct";
     pub const GT_DEPTH: &str = "gt.depth";
     pub const GT_LABEL: &str = "gt.label";
+    /// Index of the scene object a pixel sees (`gt.label` = object), -1
+    /// elsewhere; only in datasets of scenes with objects.
+    pub const GT_OBJECT: &str = "gt.object";
     pub const GT_NORMAL_X: &str = "gt.normal.X";
     pub const GT_NORMAL_Y: &str = "gt.normal.Y";
     pub const GT_NORMAL_Z: &str = "gt.normal.Z";

@@ -11,6 +11,8 @@
 //!   free space is the union of the pipe interiors.
 //! * [`deform`]: dents, bulges, ovality; tessellated deformed runs and
 //!   rectangular ducts.
+//! * [`objects`]: free-standing planes, boxes, cylinders, cones and
+//!   spheres (scene version 2), for rooms and table tops.
 //! * [`pattern`]: albedo patterns on walls (cracks, corrosion, roots).
 //! * [`trajectory`]: camera poses along a route.
 //! * [`render`]: rays per pixel, radiometry of the camera's own emitter,
@@ -30,6 +32,7 @@ pub mod map;
 pub mod mesh;
 pub mod multipath;
 pub mod network;
+pub mod objects;
 pub mod outdir;
 pub mod output;
 pub mod pattern;

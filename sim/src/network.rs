@@ -307,6 +307,8 @@ pub struct Network {
     pub nodes: Vec<Node>,
     pub runs: Vec<Run>,
     pub obstacles: Vec<Obstacle>,
+    /// Free-standing objects (scene version 2).
+    pub objects: Vec<crate::objects::Object>,
     pub node_index: HashMap<String, usize>,
     pub run_index: HashMap<String, usize>,
 }
@@ -344,7 +346,8 @@ impl Network {
             }
             nodes.push(Node { id, position: DVec3::from_array(p), runs: Vec::new(), kind: NodeKind::Straight });
         }
-        if f.pipes.is_empty() {
+        let objects = crate::objects::build(scene)?;
+        if f.pipes.is_empty() && objects.is_empty() {
             return Err(SimError::Input { path: scene.path.clone(), line: None, message: "the scene has no [[pipes]]".into() });
         }
 
@@ -728,7 +731,7 @@ impl Network {
             }
         }
 
-        let mut net = Network { nodes, runs, obstacles: Vec::new(), node_index, run_index };
+        let mut net = Network { nodes, runs, obstacles: Vec::new(), objects, node_index, run_index };
         for o in &f.obstacles {
             let ob = net.build_obstacle(scene, o.get_ref())?;
             net.obstacles.push(ob);
@@ -889,6 +892,10 @@ impl Network {
     /// Runs that form one straight pipe with `run` (through straight nodes
     /// and junction mains): their walls are "pipe wall" seen from `run`.
     pub fn same_pipe(&self, run: usize) -> Vec<usize> {
+        if run >= self.runs.len() {
+            // A camera outside every pipe (a scene of objects alone).
+            return Vec::new();
+        }
         let mut out = vec![run];
         let mut i = 0;
         while i < out.len() {

@@ -11,7 +11,7 @@
 //! There is no lens fall-off in the ideal profile.
 
 use crate::error::{Result, SimError};
-use crate::geometry::{Hit, Hits4, RayPyramid, SceneGeometry};
+use crate::geometry::{Hit, Hits4, Owner, RayPyramid, SceneGeometry};
 use crate::lanes::{F4, M4, V4, lanes};
 use crate::multipath::{MultipathParams, indirect_pixel, pixel_rng};
 use crate::network::Network;
@@ -793,6 +793,32 @@ impl Renderer {
         rayon::scope(|_| self.render_in_pool(index, seed))
     }
 
+    /// `gt.object`: the index of the object each pixel's centre ray sees,
+    /// -1 elsewhere. The rays of pixels labelled "object" are traced again
+    /// (the same hit as the render's: [`SceneGeometry::trace`] and the
+    /// culled lane path agree bit for bit); only those, so pipe scenes pay
+    /// nothing.
+    fn object_image(&self, pose: &CameraPose, label: &[f32]) -> Vec<f32> {
+        let object = Label::Object.code();
+        let rotm = glam::DMat3::from_quat(pose.rotation);
+        label
+            .par_iter()
+            .enumerate()
+            .map(|(p, &l)| {
+                if l != object {
+                    return -1.0;
+                }
+                match self.geom.trace(pose.position, rotm * self.centre_rays[p], NEAR_CLIP_M, f64::INFINITY) {
+                    Some(h) => match self.geom.prims[h.prim].owner {
+                        Owner::Object(i) => i as f32,
+                        _ => -1.0,
+                    },
+                    None => -1.0,
+                }
+            })
+            .collect()
+    }
+
     fn render_in_pool(&self, index: usize, seed: u64) -> Result<Rendered> {
         let pose = self.pose(index)?;
         let (light, t) = self.render_light(&pose, seed, index as u64 * 4);
@@ -852,6 +878,18 @@ impl Renderer {
         frame.insert(channels::GT_NORMAL_Z, z)?;
         let mut truth = frame_truth(&self.net, &pose);
         truth.route_arc_m = self.trajectory.route_arc_m(index);
+        if !self.net.objects.is_empty() {
+            let index_image = self.object_image(&pose, frame.channel(channels::GT_LABEL)?);
+            let mut visible = vec![0usize; self.net.objects.len()];
+            for &v in &index_image {
+                if v >= 0.0 {
+                    visible[v as usize] += 1;
+                }
+            }
+            truth.objects =
+                self.net.objects.iter().enumerate().map(|(i, o)| o.truth(i, pose.position, pose.rotation, visible[i])).collect();
+            frame.insert(channels::GT_OBJECT, index_image)?;
+        }
         Ok(Rendered { frame, truth, pose })
     }
 }

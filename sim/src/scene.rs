@@ -5,7 +5,7 @@
 //!
 //! ```toml
 //! format = "tofpipe-scene"      # required
-//! version = 1                   # schema version; this build reads 1
+//! version = 2                   # schema version; this build reads 1 and 2
 //! name = "straight"
 //! seed = 0                      # default seed of renders (overridable)
 //!
@@ -55,7 +55,25 @@
 //! yaw_deg = 0.0
 //! pitch_deg = 0.0
 //! # or, instead of a route: [[trajectory.poses]] position = [..], look_at = [..]
+//!
+//! [[objects]]                   # version 2: free-standing surfaces (crate::objects)
+//! id = "ball"
+//! kind = "sphere"               # "plane", "box", "cylinder", "cone" or "sphere"
+//! position = [1.0, 0.0, 0.05]   # the object's centre, world frame (m)
+//! radius_m = 0.045              # sphere, cylinder, cone (its base)
+//! # top_radius_m = 0.0          # cone: radius at the top (frustum)
+//! # height_m = 0.1              # cylinder, cone
+//! # size_m = [w, h] (plane) or [x, y, z] (box)
+//! # axis = [0, 0, 1]            # local z (plane normal, cylinder/cone base -> top),
+//! # spin_deg = 0                #   turned about it by spin_deg; or instead
+//! # yaw_deg, pitch_deg, roll_deg  # z-y-x rotations of the local frame
+//! # albedo = 0.5
+//! # checkerboard = { square_m = 0.03, albedo = [0.05, 0.9] }   # planes only
 //! ```
+//!
+//! Version 2 adds `[[objects]]`, and a scene of objects alone needs no
+//! `[[nodes]]` or `[[pipes]]` (then the camera takes `trajectory.poses`).
+//! Version 1 files load as before.
 //!
 //! The pipe keys `shape`, `width_m`, `height_m`, `ovality`,
 //! `ovality_axis_deg` and the tables `dents`, `bulges`, `patterns` are
@@ -85,8 +103,8 @@ use toml::Spanned;
 
 /// Value of the `format` key.
 pub const FORMAT: &str = "tofpipe-scene";
-/// Schema version this build reads.
-pub const VERSION: u32 = 1;
+/// Newest schema version this build reads (it reads every one from 1).
+pub const VERSION: u32 = 2;
 
 /// Default inner diameter: the 40 cm sewer pipe of the pipe-navigation paper section 4.
 pub const DEFAULT_DIAMETER_M: f64 = 0.40;
@@ -138,6 +156,19 @@ pub const LIMITS: &[Limit] = &[
     Limit::new("obstacles[].offset_m", -10.0, 10.0, "m"),
     Limit::new("obstacles[].elevation_m", 0.0, 10.0, "m"),
     Limit::new("obstacles[].albedo", 0.0, 1.0, ""),
+    Limit::new("objects[].position[]", -1e4, 1e4, "m"),
+    Limit::new("objects[].radius_m", 0.0, 100.0, "m"),
+    Limit::new("objects[].top_radius_m", 0.0, 100.0, "m"),
+    Limit::new("objects[].height_m", 0.0, 100.0, "m"),
+    Limit::new("objects[].size_m[]", 0.0, 1000.0, "m"),
+    Limit::new("objects[].axis[]", -1000.0, 1000.0, ""),
+    Limit::new("objects[].spin_deg", -360.0, 360.0, "degrees"),
+    Limit::new("objects[].yaw_deg", -360.0, 360.0, "degrees"),
+    Limit::new("objects[].pitch_deg", -360.0, 360.0, "degrees"),
+    Limit::new("objects[].roll_deg", -360.0, 360.0, "degrees"),
+    Limit::new("objects[].albedo", 0.0, 1.0, ""),
+    Limit::new("objects[].checkerboard.square_m", 0.0, 100.0, "m"),
+    Limit::new("objects[].checkerboard.albedo[]", 0.0, 1.0, ""),
     Limit::new("trajectory.speed_mps", 0.001, 100.0, "m/s"),
     Limit::new("trajectory.fps", 0.01, 1000.0, "frames/s"),
     Limit::new("trajectory.start_m", 0.0, 1e5, "m"),
@@ -164,11 +195,69 @@ pub struct SceneFile {
     pub seed: u64,
     #[serde(default)]
     pub defaults: Defaults,
+    #[serde(default)]
     pub nodes: Vec<Spanned<NodeSpec>>,
+    #[serde(default)]
     pub pipes: Vec<Spanned<PipeSpec>>,
     #[serde(default)]
     pub obstacles: Vec<Spanned<ObstacleSpec>>,
+    /// Version 2: free-standing surfaces ([`crate::objects`]).
+    #[serde(default)]
+    pub objects: Vec<Spanned<ObjectSpec>>,
     pub trajectory: Spanned<TrajectorySpec>,
+}
+
+/// Kinds of free-standing objects ([`crate::objects`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ObjectKind {
+    Plane,
+    Box,
+    Cylinder,
+    Cone,
+    Sphere,
+}
+
+/// `[[objects]]` (version 2). Which keys a kind takes is checked by
+/// [`crate::objects::Object::from_spec`].
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectSpec {
+    pub id: Spanned<String>,
+    pub kind: Spanned<ObjectKind>,
+    pub position: Spanned<[f64; 3]>,
+    #[serde(default)]
+    pub radius_m: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub top_radius_m: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub height_m: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub size_m: Option<Spanned<Vec<f64>>>,
+    #[serde(default)]
+    pub axis: Option<Spanned<[f64; 3]>>,
+    #[serde(default)]
+    pub spin_deg: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub yaw_deg: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub pitch_deg: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub roll_deg: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub albedo: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub checkerboard: Option<Spanned<CheckerboardSpec>>,
+}
+
+/// A checkerboard albedo on a plane object: squares of `square_m` from the
+/// rectangle's corner at local (-w/2, -h/2), that corner's square
+/// `albedo[0]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CheckerboardSpec {
+    pub square_m: f64,
+    pub albedo: [f64; 2],
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -407,6 +496,18 @@ impl Scene {
                 format!("version = {}: this build reads scene version {VERSION}", scene.file.version.get_ref()),
             ));
         }
+        if *scene.file.version.get_ref() < 2
+            && let Some(o) = scene.file.objects.first()
+        {
+            return Err(scene.err(o.span(), "[[objects]] need scene version 2 (set version = 2)".into()));
+        }
+        if scene.file.pipes.is_empty() && scene.file.objects.is_empty() {
+            return Err(SimError::Input {
+                path: path.to_path_buf(),
+                line: None,
+                message: "the scene has no [[pipes]] and no [[objects]]: nothing to render".into(),
+            });
+        }
         scene.check_values()?;
         Ok(scene)
     }
@@ -426,6 +527,7 @@ impl Scene {
         let f = &self.file;
         let ids = f.nodes.iter().map(|n| ("node", &n.get_ref().id));
         let ids = ids.chain(f.pipes.iter().map(|p| ("pipe", &p.get_ref().id)));
+        let ids = ids.chain(f.objects.iter().map(|o| ("object", &o.get_ref().id)));
         for (what, id) in ids.chain(f.obstacles.iter().map(|o| ("obstacle", &o.get_ref().id))) {
             if id.get_ref().trim().is_empty() {
                 return Err(self.err(id.span(), format!("{what} id {:?}: must not be empty", id.get_ref())));
@@ -436,6 +538,13 @@ impl Scene {
             let id = &o.get_ref().id;
             if !seen.insert(id.get_ref().as_str()) {
                 return Err(self.err(id.span(), format!("obstacle id {:?} is used twice", id.get_ref())));
+            }
+        }
+        let mut seen = std::collections::HashSet::new();
+        for o in &f.objects {
+            let id = &o.get_ref().id;
+            if !seen.insert(id.get_ref().as_str()) {
+                return Err(self.err(id.span(), format!("object id {:?} is used twice", id.get_ref())));
             }
         }
         Ok(())
@@ -465,7 +574,7 @@ mod tests {
     /// A scene that writes every numeric field of the format, once with a
     /// route and once with explicit poses.
     const EVERY_FIELD: &str = r#"format = "tofpipe-scene"
-version = 1
+version = 2
 seed = 3
 [defaults]
 diameter_m = 0.4
@@ -523,6 +632,21 @@ yaw_deg = 10.0
 offset_m = 0.01
 elevation_m = 0.0
 albedo = 0.4
+[[objects]]
+id = "board"
+kind = "plane"
+position = [2.5, 0.0, 0.0]
+radius_m = 0.1
+top_radius_m = 0.0
+height_m = 0.1
+size_m = [0.2, 0.1]
+axis = [-1.0, 0.0, 0.0]
+spin_deg = 0.0
+yaw_deg = 0.0
+pitch_deg = 0.0
+roll_deg = 0.0
+albedo = 0.5
+checkerboard = { square_m = 0.02, albedo = [0.1, 0.9] }
 [trajectory]
 route = ["a", "b"]
 speed_mps = 0.3

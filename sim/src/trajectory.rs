@@ -49,6 +49,38 @@ pub struct Place {
     pub ahead: usize,
 }
 
+impl Place {
+    /// Outside every pipe: a camera in a scene of objects alone.
+    pub const OUTSIDE: Place = Place { run: usize::MAX, ahead: usize::MAX };
+
+    /// Whether the pose is in a pipe run.
+    pub fn in_pipe(&self) -> bool {
+        self.run != usize::MAX
+    }
+}
+
+/// Refuses a camera at `pos` inside a scene object or within 1 mm of its
+/// surface (a camera cannot see from within a solid, and closer than its
+/// near clip every ray would start behind the surface).
+fn check_clear_of_objects(scene: &Scene, net: &Network, pos: DVec3, field: &str) -> Result<()> {
+    if let Some(o) = net.objects.iter().find(|o| o.contains(pos, OBJECT_CLEARANCE_M)) {
+        return Err(scene.field_err(
+            field,
+            format!(
+                "{field}: the camera at {:?} is inside object {:?} (a {}) or within {} mm of it; move the camera or the object",
+                pos.to_array(),
+                o.id,
+                o.kind(),
+                OBJECT_CLEARANCE_M * 1e3
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Clearance the camera must keep from a scene object's surface (m).
+pub const OBJECT_CLEARANCE_M: f64 = 0.001;
+
 /// One camera pose of the trajectory.
 #[derive(Debug, Clone, Copy)]
 pub struct CameraPose {
@@ -324,9 +356,14 @@ pub fn trajectory(scene: &Scene, net: &Network) -> Result<Trajectory> {
                 }
                 None => level_frame(fwd.normalize()),
             };
-            let place = locate(net, pos, fwd).ok_or_else(|| {
-                scene.field_err(&field("position"), format!("trajectory.poses[{i}]: position {:?} is not inside any pipe", p.position))
-            })?;
+            let place = if net.runs.is_empty() {
+                Place::OUTSIDE
+            } else {
+                locate(net, pos, fwd).ok_or_else(|| {
+                    scene.field_err(&field("position"), format!("trajectory.poses[{i}]: position {:?} is not inside any pipe", p.position))
+                })?
+            };
+            check_clear_of_objects(scene, net, pos, &field("position"))?;
             if let Some(o) = net.obstacles.iter().find(|o| o.contains(pos)) {
                 return Err(scene.field_err(
                     &field("position"),
@@ -400,6 +437,7 @@ pub fn trajectory(scene: &Scene, net: &Network) -> Result<Trajectory> {
             scene.err(span, format!("trajectory: the camera starts inside obstacle {:?}; start the route before or after it", o.id))
         );
     }
+    check_clear_of_objects(scene, net, first.position, "trajectory.start_m")?;
     // A single pose stands still: repeated frames are noise draws.
     let frames = if count == 1 { Frames::Listed(vec![first]) } else { Frames::Route { motion, count } };
     Ok(Trajectory { frames, fps })

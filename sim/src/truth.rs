@@ -107,6 +107,17 @@ pub fn opening_near_h(u: DVec3, rc: f64, dk: DVec3, rk: f64) -> Option<f64> {
 /// Truth of one pose.
 pub fn frame_truth(net: &Network, pose: &CameraPose) -> FrameTruth {
     let place = pose.place;
+    if !place.in_pipe() {
+        // A scene of objects alone: no pipe, no landmarks, no obstacles.
+        return FrameTruth {
+            run: String::new(),
+            landmarks: vec![],
+            obstacles: vec![],
+            pipe_axis: None,
+            route_arc_m: None,
+            objects: vec![],
+        };
+    }
     let run = &net.runs[place.run];
     let axis = AxisFrame::new(net, pose);
     let to_cam = pose.rotation.inverse();
@@ -159,7 +170,7 @@ pub fn frame_truth(net: &Network, pose: &CameraPose) -> FrameTruth {
     let p_cam = to_cam * (axis.origin - pose.position);
     let pipe_axis = PipeAxis::from_line(p_cam, cam_dir(axis.u), run.radius);
     // The route position is the trajectory's to give (`Trajectory::route_arc_m`).
-    FrameTruth { run: run.id.clone(), landmarks, obstacles, pipe_axis, route_arc_m: None }
+    FrameTruth { run: run.id.clone(), landmarks, obstacles, pipe_axis, route_arc_m: None, objects: vec![] }
 }
 
 #[cfg(test)]

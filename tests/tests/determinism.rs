@@ -58,7 +58,7 @@ fn same_scene_and_seed_give_the_same_bytes() {
 
 /// Tracing and shading four pixels at a time in SIMD lanes writes the same
 /// bits as the one-ray-at-a-time code, in every channel: every 7th frame of
-/// the network and of the obstacle scenes, ideal camera (one ray per pixel)
+/// the network, the obstacle and the table-top scenes, ideal camera (one ray per pixel)
 /// and sr3000 without multipath (adaptive sub-pixel rays, all defects).
 #[test]
 fn simd_lanes_give_the_bits_of_one_ray_at_a_time() {
@@ -68,6 +68,9 @@ fn simd_lanes_give_the_bits_of_one_ray_at_a_time() {
         ("obstacle_box", "ideal", &[][..]),
         ("obstacle_blocking", "ideal", &[][..]),
         ("t_junction", "sr3000", &["sensor.multipath.enabled=false"][..]),
+        // free-standing objects: spheres, rectangles, cones, caps
+        ("tabletop", "ideal", &[][..]),
+        ("tabletop", "sr3000", &["sensor.multipath.enabled=false"][..]),
         // every pixel supersampled, 9 rays: a short last group of lanes
         ("obstacle_box", "sr3000", &["sensor.multipath.enabled=false", "sensor.subpixel.adaptive=false", "sensor.subpixel.n=3"][..]),
     ] {

@@ -98,7 +98,7 @@ fn culled_bundles_agree_with_brute_force() {
     use tofpipe_sim::lanes::V4;
     let mut hits = 0;
     let mut lane_hits = 0;
-    for scene in ["network", "t_junction", "obstacle_box", "obstacle_blocking"] {
+    for scene in ["network", "t_junction", "obstacle_box", "obstacle_blocking", "tabletop"] {
         let r = renderer(scene, "ideal", &[]);
         assert!(r.geom.culls(), "{scene}: {} primitives", r.geom.prims.len());
         let mut cands = Vec::new();

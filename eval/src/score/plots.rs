@@ -627,6 +627,7 @@ pub(crate) fn sample(dir: &Path) -> (Dataset, RunData) {
                     obstacles: vec![ObstacleTruth { id: "box".into(), distance_m: d - 0.5, size_m: [0.1, 0.1, 0.1] }],
                     pipe_axis: None,
                     route_arc_m: Some(0.3 * t),
+                    objects: vec![],
                 },
             }
         })

@@ -170,6 +170,8 @@ pub struct SceneGeometry {
     all: Vec<(f64, u32)>,
     /// Albedo patterns by run index; empty when no run has any.
     patterns: Vec<Option<WallPatterns>>,
+    /// Checkerboards by object index; empty when no object has one.
+    checkerboards: Vec<Option<crate::objects::Checkerboard>>,
 }
 
 /// Padding of the bounds that [`SceneGeometry::cull`] tests (m): far above
@@ -348,24 +350,35 @@ impl SceneGeometry {
             p.clip.clear();
             prims.push(p);
         }
+        for (i, o) in net.objects.iter().enumerate() {
+            prims.extend(o.primitives(i));
+        }
         let mut geom = Self::from_prims(prims);
         if net.runs.iter().any(|r| r.patterns.is_some()) {
             geom.patterns = net.runs.iter().map(|r| r.patterns.clone()).collect();
+        }
+        if net.objects.iter().any(|o| o.checkerboard.is_some()) {
+            geom.checkerboards = net.objects.iter().map(|o| o.checkerboard).collect();
         }
         geom
     }
 
     /// The albedo at `point` on primitive `prim`: the primitive's own,
-    /// unless an albedo pattern of its run covers the point.
+    /// unless an albedo pattern of its run covers the point, or it is a
+    /// checkerboard object's.
     #[inline(always)]
     pub fn albedo_at(&self, prim: usize, point: DVec3) -> f64 {
         let p = &self.prims[prim];
-        if self.patterns.is_empty() {
+        if self.patterns.is_empty() && self.checkerboards.is_empty() {
             return p.albedo;
         }
         match p.owner {
             Owner::Run(r) => match self.patterns.get(r) {
                 Some(Some(w)) => w.albedo_at(point, p.albedo),
+                _ => p.albedo,
+            },
+            Owner::Object(o) => match self.checkerboards.get(o) {
+                Some(Some(c)) => c.albedo_at(point),
                 _ => p.albedo,
             },
             _ => p.albedo,
@@ -431,7 +444,7 @@ impl SceneGeometry {
         let prims: Vec<Primitive> = order.iter().map(|&old| slots[old].take().expect("BVH order is a permutation")).collect();
         let bounds = prims.iter().map(|p| p.bounds()).map(|(lo, hi)| (lo - CULL_PAD_M, hi + CULL_PAD_M)).collect();
         let all = (0..prims.len() as u32).map(|i| (0.0, i)).collect();
-        SceneGeometry { prims, bvh, bounds, all, patterns: Vec::new() }
+        SceneGeometry { prims, bvh, bounds, all, patterns: Vec::new(), checkerboards: Vec::new() }
     }
 
     /// The closest visible hit of the ray on primitive `id` in
