@@ -16,6 +16,8 @@
 //! * [`nav`]: deviation image, blobs, landmarks and the per-frame
 //!   [`nav::Navigator`]; [`nav::navigate`], [`nav::navigate_dataset`] and
 //!   [`nav::write_run`].
+//! * [`known_plane`]: the grasping paper's calibration stage 3, each
+//!   frame's range corrected onto a known table board.
 //! * [`track`]: landmark tracking and approach speed (the pipe-navigation paper section 3.3).
 //! * [`mesa`]: reader for MESA SwissRanger text exports.
 //! * [`recording`]: a folder of frames of either kind (dataset or MESA
@@ -38,6 +40,7 @@ pub mod filters;
 pub mod fit;
 pub mod frame;
 pub mod fsutil;
+pub mod known_plane;
 pub mod lens_fit;
 pub mod localise;
 pub mod map;
