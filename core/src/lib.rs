@@ -16,6 +16,7 @@
 //! * [`nav`]: deviation image, blobs, landmarks and the per-frame
 //!   [`nav::Navigator`]; [`nav::navigate`], [`nav::navigate_dataset`] and
 //!   [`nav::write_run`].
+//! * [`intrinsics`]: the stage-1 calibration file (a fitted lens).
 //! * [`known_plane`]: the grasping paper's calibration stage 3, each
 //!   frame's range corrected onto a known table board.
 //! * [`track`]: landmark tracking and approach speed (the pipe-navigation paper section 3.3).
@@ -40,6 +41,7 @@ pub mod filters;
 pub mod fit;
 pub mod frame;
 pub mod fsutil;
+pub mod intrinsics;
 pub mod known_plane;
 pub mod lens_fit;
 pub mod localise;

@@ -1183,9 +1183,25 @@ pub fn navigate_calibrated(
     map: Option<&crate::map::LandmarkMap>,
     calibration: Option<&crate::calibration::RangeCalibration>,
 ) -> Result<NavRun> {
+    navigate_with_camera(source, cfg, keep_deviation, map, calibration, None)
+}
+
+/// As [`navigate_calibrated`], with the pixel rays of `camera` (a stage-1
+/// calibration, [`crate::intrinsics`]) in place of the source's own.
+pub fn navigate_with_camera(
+    source: &dyn FrameSource,
+    cfg: &NavConfig,
+    keep_deviation: bool,
+    map: Option<&crate::map::LandmarkMap>,
+    calibration: Option<&crate::calibration::RangeCalibration>,
+    camera: Option<&CameraModel>,
+) -> Result<NavRun> {
     let mut localiser = map.map(|m| crate::localise::Localiser::new(m, cfg.localisation.clone())).transpose()?;
     let mut localisation = Vec::new();
-    let mut nav = source.navigator(cfg.clone())?;
+    let mut nav = match camera {
+        Some(c) => Navigator::new(c, cfg.clone())?,
+        None => source.navigator(cfg.clone())?,
+    };
     nav.keep_debug_images(keep_deviation);
     let mut run = NavRun::default();
     for i in 0..source.len() {

@@ -38,6 +38,8 @@
 pub mod cone;
 pub mod cylinder;
 pub mod sphere;
+/// The automatic mode: hypotheses from principal curvatures, composites (caps, boxes).
+pub mod auto;
 
 use crate::plane::sym_eigen3;
 use crate::plane::{Plane, SymEigen3};
