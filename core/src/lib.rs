@@ -17,6 +17,8 @@
 //!   [`nav::Navigator`]; [`nav::navigate`], [`nav::navigate_dataset`] and
 //!   [`nav::write_run`].
 //! * [`intrinsics`]: the stage-1 calibration file (a fitted lens).
+//! * [`checkerboard`] and [`zhang`]: the grasping paper's calibration stage 1,
+//!   checkerboard corners in amplitude images and Zhang's method.
 //! * [`known_plane`]: the grasping paper's calibration stage 3, each
 //!   frame's range corrected onto a known table board.
 //! * [`track`]: landmark tracking and approach speed (the pipe-navigation paper section 3.3).
@@ -34,6 +36,7 @@
 pub mod axisview;
 pub mod calibration;
 pub mod camera;
+pub mod checkerboard;
 pub mod config;
 pub mod dataset;
 pub mod error;
@@ -61,6 +64,7 @@ pub mod synth;
 pub mod testdata;
 pub mod tomldoc;
 pub mod track;
+pub mod zhang;
 
 pub use camera::{CameraModel, Distortion};
 pub use config::NavConfig;

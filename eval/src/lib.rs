@@ -9,6 +9,7 @@ pub mod crosscheck;
 pub mod demo;
 pub mod diagnose;
 pub mod error;
+pub mod fit_cmd;
 pub mod interrupt;
 pub mod limits;
 pub mod map_cmd;

@@ -8,7 +8,7 @@ use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 use tofpipe_eval::error::EvalError;
-use tofpipe_eval::{bench, calibrate, crosscheck, demo, diagnose, limits, map_cmd, navigate, regress, report, score, sweep};
+use tofpipe_eval::{bench, calibrate, crosscheck, demo, diagnose, fit_cmd, limits, map_cmd, navigate, regress, report, score, sweep};
 use tofpipe_sim::SimError;
 use tofpipe_sim::output::{RenderOptions, render_dataset};
 
@@ -91,19 +91,25 @@ enum Command {
         /// Landmark map of the route (from `tofpipe map`): also localise the robot along it (writes localisation.json).
         #[arg(long)]
         map: Option<PathBuf>,
-        /// Per-pixel range calibration (from `tofpipe calibrate --stage 2`): correct every frame's range with it first.
+        /// A calibration file: a stage-2 range map (`tofpipe calibrate --stage 2`), each frame's range corrected with it first; or a stage-1 lens (`--stage 1`), whose pixel rays replace the recording's.
         #[arg(long)]
         calibration: Option<PathBuf>,
     },
-    /// Fit the grasping paper's stage-2 range calibration (per pixel c = m d + o) from a dataset of a known target, e.g. scenes/calibration_wall.toml rendered with the camera to calibrate.
+    /// Fit the grasping paper's calibration from a dataset of a known target: stage 1, intrinsics and lens distortion from checkerboard corners (Zhang's method; scenes/checkerboard.toml), or stage 2, the per-pixel range map c = m d + o (scenes/wall_sweep.toml). Stage 3 is `fit --known-plane`.
     Calibrate {
-        /// Calibration stage; only 2 (the per-pixel range map from a wall at known distances) is implemented.
+        /// Calibration stage: 1 (the lens from a checkerboard) or 2 (the per-pixel range map from a wall at known distances).
         #[arg(long, value_parser = clap::value_parser!(u8).range(1..=3))]
         stage: u8,
+        /// Stage 1: the board's inner corners, NXxNY (default: from the dataset's truth).
+        #[arg(long)]
+        board: Option<String>,
+        /// Stage 1: the board's square size in metres (with --board).
+        #[arg(long)]
+        square_m: Option<f64>,
         /// Dataset of the target (its gt.range is the known geometry).
         #[arg(long)]
         data: PathBuf,
-        /// Calibration file to write (TOML); an existing file is replaced only if it is a range calibration.
+        /// Calibration file to write (TOML); an existing file is replaced only if it is a calibration of the same stage.
         #[arg(long)]
         out: PathBuf,
     },
@@ -127,6 +133,8 @@ enum Command {
     Regress(regress::RegressCli),
     /// Render, navigate and score every point of a grid of camera-profile and scene parameters (sweep.csv, plots); `sweep merge` joins the shards of a cluster run.
     Sweep(sweep::SweepCli),
+    /// The grasping paper's primitive recognition on one frame: planes, spheres, cylinders, cones and boxes found automatically (or one of a given kind from a seed pixel), after the stage-2 and stage-3 calibrations; writes DIR/primitives.json, segments.png and overlay.png.
+    Fit(fit_cmd::FitArgs),
     /// Derive the landmark map of a scene's route (runs and landmarks by arc length) for `navigate --map`.
     Map {
         /// Scene file (TOML) whose trajectory.route the map describes.
@@ -399,8 +407,9 @@ fn run(cli: Cli) -> Result<String, EvalError> {
         Command::Navigate { data, out, config, debug, map, calibration } => {
             navigate::run(&data, &out, config.as_deref(), debug, map.as_deref(), calibration.as_deref())
         }
-        Command::Calibrate { stage, data, out } => calibrate::run(stage, &data, &out),
+        Command::Calibrate { stage, data, out, board, square_m } => calibrate::run(stage, &data, &out, board.as_deref(), square_m),
         Command::Map { scene, out } => map_cmd::run(&scene, &out),
+        Command::Fit(a) => fit_cmd::run(&a),
         Command::Report(a) => report::run(&a),
         Command::Regress(a) => regress::run(&a),
         Command::Sweep(a) => sweep::run(&a),
@@ -451,6 +460,11 @@ fn run(cli: Cli) -> Result<String, EvalError> {
         }
         Command::Diagnose { measured, paper, quick, twin, camera, sets, holdout, out } => {
             let Some(measured) = measured else {
+                if paper == Some(diagnose::paper::Paper::Grasping) {
+                    let opts = diagnose::grasping::GraspingOptions { camera, sets, out: out.clone(), progress: true };
+                    let d = diagnose::grasping::run(&opts)?;
+                    return Ok(diagnose::grasping::summary(&d, &out));
+                }
                 let opts = diagnose::paper::PaperOptions {
                     paper: paper.unwrap_or(diagnose::paper::Paper::PipeNavigation),
                     camera,

@@ -21,7 +21,7 @@ use std::path::Path;
 use tofpipe_core::calibration::RangeCalibration;
 use tofpipe_core::config::NavConfig;
 use tofpipe_core::map::LandmarkMap;
-use tofpipe_core::nav::{navigate_calibrated, write_run};
+use tofpipe_core::nav::{navigate_with_camera, write_run};
 use tofpipe_core::path::PathStatus;
 use tofpipe_core::recording::{FrameSource, Recording, RecordingKind};
 
@@ -36,17 +36,26 @@ pub fn run(
 ) -> crate::error::Result<String> {
     let rec = Recording::open(data)?;
     let map = map.map(LandmarkMap::load).transpose()?;
-    let calibration = calibration.map(RangeCalibration::load).transpose()?;
-    if let Some(c) = &calibration {
+    // Either stage's file: the range map (stage 2) or the lens (stage 1).
+    let (calibration, camera) = match calibration {
+        None => (None, None),
+        Some(p) if tofpipe_core::intrinsics::format_of(p)? == tofpipe_core::intrinsics::FORMAT => {
+            (None, Some(tofpipe_core::intrinsics::IntrinsicsCalibration::load(p)?))
+        }
+        Some(p) => (Some(RangeCalibration::load(p)?), None),
+    };
+    let size = calibration.as_ref().map(|c| (c.width, c.height)).or(camera.as_ref().map(|c| (c.width, c.height)));
+    if let Some((w, h)) = size {
         let cam = rec.camera();
-        if (c.width, c.height) != (cam.width, cam.height) {
+        if (w, h) != (cam.width, cam.height) {
             return Err(tofpipe_core::CoreError::Invalid {
                 path: data.to_path_buf(),
-                message: format!("frames of {} x {} px, but the calibration is for {} x {} px", cam.width, cam.height, c.width, c.height),
+                message: format!("frames of {} x {} px, but the calibration is for {w} x {h} px (another sensor)", cam.width, cam.height),
             }
             .into());
         }
     }
+    let camera = camera.map(|c| c.camera());
     let base = rec.default_config();
     let (cfg, cfg_name) = match config {
         Some(p) => {
@@ -65,7 +74,7 @@ pub fn run(
             (base, name.to_string())
         }
     };
-    let run = navigate_calibrated(&rec, &cfg, debug, map.as_ref(), calibration.as_ref())?;
+    let run = navigate_with_camera(&rec, &cfg, debug, map.as_ref(), calibration.as_ref(), camera.as_ref())?;
     write_run(out, &run, debug)?;
     // A localisation.json of an earlier run with --map into the same folder
     // would be scored as this run's.

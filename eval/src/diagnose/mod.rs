@@ -15,6 +15,7 @@
 
 pub mod causes;
 pub mod data;
+pub mod grasping;
 pub mod holdout;
 pub mod output;
 pub mod paper;

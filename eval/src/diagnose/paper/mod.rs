@@ -31,6 +31,9 @@ pub enum Paper {
     /// "Robot navigation and obstacle detection in pipelines using
     /// time-of-flight imagery".
     PipeNavigation,
+    /// "Grasping in depth maps of time-of-flight cameras"
+    /// ([`crate::diagnose::grasping`]).
+    Grasping,
 }
 
 /// What to run.
@@ -129,7 +132,7 @@ fn check_out_dir(dir: &Path) -> Result<()> {
 }
 
 /// The starting profile's entry at `key` (a dotted path).
-fn profile_entry<'a>(table: &'a toml::Table, key: &str) -> Option<&'a toml::Value> {
+pub(crate) fn profile_entry<'a>(table: &'a toml::Table, key: &str) -> Option<&'a toml::Value> {
     let (head, last) = key.rsplit_once('.').unwrap_or(("", key));
     let t = head.split('.').filter(|p| !p.is_empty()).try_fold(table, |t, p| t.get(p)?.as_table())?;
     t.get(last)
@@ -246,7 +249,7 @@ pub fn run(opts: &PaperOptions) -> Result<PaperDiagnosis> {
 }
 
 /// Whether the starting profile has stage `name` on.
-fn is_on(table: &toml::Table, name: &str) -> bool {
+pub(crate) fn is_on(table: &toml::Table, name: &str) -> bool {
     profile_entry(table, &format!("sensor.{name}.enabled")).and_then(|e| e.as_bool()).unwrap_or(false)
 }
 

@@ -66,6 +66,8 @@ pub enum Target {
     /// reproduced when the simulated value has it and is at least
     /// `at_least` in magnitude.
     Sign { positive: bool, at_least: f64 },
+    /// An upper bound ("an error less than 5 mm"): reproduced at or below it.
+    Below { limit: f64 },
 }
 
 impl Target {
@@ -74,6 +76,7 @@ impl Target {
         match *self {
             Target::Value { value, .. } => format!("{} {unit}", fmt(value)),
             Target::Sign { positive, .. } => (if positive { "> 0" } else { "< 0" }).into(),
+            Target::Below { limit } => format!("< {} {unit}", fmt(limit)),
         }
     }
 
@@ -88,6 +91,7 @@ impl Target {
                     sim <= -at_least
                 }
             }
+            Target::Below { limit } => sim <= limit,
         }
     }
 
@@ -100,6 +104,13 @@ impl Target {
             Target::Sign { positive, at_least } => {
                 let s = if positive { sim } else { -sim };
                 if s >= at_least { 0.0 } else { 1.0 + ((at_least - s) / at_least).powi(2) }
+            }
+            Target::Below { limit } => {
+                if sim <= limit {
+                    0.0
+                } else {
+                    1.0 + ((sim - limit) / limit).powi(2)
+                }
             }
         }
     }

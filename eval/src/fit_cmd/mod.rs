@@ -1,0 +1,283 @@
+//! `tofpipe fit`: the grasping paper's primitive recognition (section III)
+//! on one frame: calibration (stage 2 lookup table, stage 3 known plane),
+//! the jump-edge filter, then the automatic mode
+//! ([`tofpipe_core::primitives::auto`]) or the manual mode (a kind and a
+//! seed pixel), written as `primitives.json` (format
+//! `tofpipe-primitives`, [`output`]), `segments.png` and an overlay
+//! `overlay.png` ([`overlay`]). Where the frame has truth (a dataset of a
+//! scene with objects), each primitive is matched to the nearest object
+//! of its kind and its errors are reported ([`truth`]).
+
+pub mod input;
+pub mod output;
+pub mod overlay;
+pub mod truth;
+
+use crate::error::{EvalError, Result};
+use glam::DVec3;
+use std::path::{Path, PathBuf};
+use tofpipe_core::filters::JumpEdgeFilter;
+use tofpipe_core::plane::{PlaneFitSettings, fit_plane_robust};
+use tofpipe_core::primitives::auto::{self, AutoSettings, Found, Shape};
+use tofpipe_core::primitives::{Cylinder, FitSettings, Sphere, fit_cone, fit_cylinder, fit_sphere};
+
+pub use input::KnownPlane;
+
+/// The primitive kinds of the manual mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ManualKind {
+    Plane,
+    Sphere,
+    Cylinder,
+    Cone,
+}
+
+/// Which mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Mode {
+    /// Hypotheses from principal curvatures; the cloud segmented into all
+    /// its primitives.
+    Auto,
+    /// One primitive of a given kind from a seed pixel.
+    Manual,
+}
+
+/// What `tofpipe fit` is asked to do.
+#[derive(Debug, Clone, clap::Args)]
+pub struct FitArgs {
+    /// A dataset folder, a MESA export folder, or a measured recording's
+    /// sidecar (.toml, docs/measured-format.md).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// The frame to fit (0-based).
+    #[arg(long, default_value_t = 0)]
+    pub frame: usize,
+    #[arg(long, value_enum, default_value_t = Mode::Auto)]
+    pub mode: Mode,
+    /// Manual mode: the primitive's kind.
+    #[arg(long, value_enum)]
+    pub kind: Option<ManualKind>,
+    /// Manual mode: a pixel on the primitive, COL,ROW.
+    #[arg(long)]
+    pub seed_pixel: Option<String>,
+    /// Manual mode: the starting radius (m; sphere, cylinder). Default 0.05.
+    #[arg(long)]
+    pub radius_m: Option<f64>,
+    /// Manual mode: the cylinder's starting axis in the camera frame,
+    /// X,Y,Z. Default: the normal of the frame's dominant plane (objects
+    /// standing on a table), else the camera's up (-y).
+    #[arg(long)]
+    pub axis: Option<String>,
+    /// Noise level of the points (m): every inlier band is a multiple of it.
+    #[arg(long, default_value_t = 0.004)]
+    pub sigma_m: f64,
+    /// Fit every n-th pixel in each direction (auto mode; 1 = all).
+    #[arg(long)]
+    pub decimation: Option<usize>,
+    /// Calibration files applied first, comma-separated: a stage-1 lens
+    /// (`tofpipe calibrate --stage 1`) and/or a stage-2 range map
+    /// (`--stage 2`).
+    #[arg(long)]
+    pub calibration: Option<String>,
+    /// Stage 3: correct the frame onto this known plane first: the id of a
+    /// plane object of the dataset's truth (e.g. table), or NX,NY,NZ,D in
+    /// the camera frame (n . p + d = 0).
+    #[arg(long)]
+    pub known_plane: Option<String>,
+    /// Camera profile for the pixel rays of a recording without a lens
+    /// (e.g. mlx75027 for the MLX75027 sidecars).
+    #[arg(long)]
+    pub camera: Option<String>,
+    /// The folder of a sidecar's arrays, when not beside it.
+    #[arg(long)]
+    pub data_dir: Option<PathBuf>,
+    /// Output folder: primitives.json, segments.png, overlay.png.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// The result of a fit, before it is written.
+pub struct FitOutcome {
+    pub frame: input::FitFrame,
+    pub found: Vec<Found>,
+    pub known_plane: Option<tofpipe_core::known_plane::KnownPlaneCorrection>,
+    pub mode: Mode,
+    /// Pixels the jump-edge filter removed.
+    pub jump_edges: usize,
+}
+
+/// Parses `A,B` or `A,B,C` numbers.
+fn numbers(what: &str, s: &str, n: usize) -> Result<Vec<f64>> {
+    let v: std::result::Result<Vec<f64>, _> = s.split(',').map(|p| p.trim().parse::<f64>()).collect();
+    match v {
+        Ok(v) if v.len() == n && v.iter().all(|x| x.is_finite()) => Ok(v),
+        _ => Err(EvalError::input(format!("{what} {s}"), format!("expected {n} comma-separated numbers"))),
+    }
+}
+
+/// The camera-frame points of a range image, NaN where there is no
+/// measurement or the jump-edge filter flags a mixed pixel.
+pub fn points_of(camera: &tofpipe_core::camera::CameraModel, range: &[f32]) -> (Vec<DVec3>, usize) {
+    let rays = camera.pixel_rays();
+    // The grasping paper's jump-edge filter (section II.C) with the
+    // navigation's default half-angle: mixed pixels between an object and
+    // the table behind it belong to neither.
+    let phi = tofpipe_core::NavConfig::default().filters.jump_edge_angle_deg.to_radians();
+    let filter = JumpEdgeFilter::new(&rays, camera.width, camera.height, phi);
+    let mut edges = Vec::new();
+    filter.apply(range, &mut edges);
+    let mut removed = 0;
+    let pts = rays
+        .iter()
+        .zip(range)
+        .zip(&edges)
+        .map(|((u, &r), &edge)| {
+            if edge {
+                removed += 1;
+            }
+            if r > 0.0 && r.is_finite() && !edge { *u * r as f64 } else { DVec3::NAN }
+        })
+        .collect();
+    (pts, removed)
+}
+
+/// Runs the fit (no file written).
+pub fn fit(a: &FitArgs) -> Result<FitOutcome> {
+    let profile_camera = match &a.camera {
+        Some(name) => Some(tofpipe_sim::profile::CameraProfile::load(name, &[])?.camera()),
+        None => None,
+    };
+    let mut frame = input::read(&a.data, a.frame, a.data_dir.as_deref(), profile_camera.as_ref())?;
+    if let Some(cal) = &a.calibration {
+        for c in cal.split(',').filter(|c| !c.is_empty()) {
+            input::apply_calibration(&mut frame, Path::new(c))?;
+        }
+    }
+    let known_plane = match &a.known_plane {
+        Some(k) => Some(input::apply_known_plane(&mut frame, &KnownPlane::parse(k)?)?),
+        None => None,
+    };
+    if !(a.sigma_m > 0.0 && a.sigma_m.is_finite()) {
+        return Err(EvalError::input(format!("--sigma-m {}", a.sigma_m), "must be a positive noise level in metres"));
+    }
+    let (points, jump_edges) = points_of(&frame.camera, &frame.range);
+    let (w, h) = (frame.camera.width, frame.camera.height);
+    let found = match a.mode {
+        Mode::Auto => {
+            let mut s = AutoSettings { sigma_m: a.sigma_m, ..AutoSettings::default() };
+            if let Some(d) = a.decimation {
+                s.decimation = d;
+            }
+            auto::find_primitives(&points, w, h, &s)
+                .map_err(|e| EvalError::input(format!("fit {}", frame.path.display()), e.to_string()))?
+        }
+        Mode::Manual => vec![manual(&ManualRequest::from_args(a)?, &points, w, h)?],
+    };
+    Ok(FitOutcome { frame, found, known_plane, mode: a.mode, jump_edges })
+}
+
+/// What the manual mode is given.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ManualRequest {
+    pub kind: ManualKind,
+    /// A pixel on the primitive (column, row).
+    pub seed: (usize, usize),
+    /// The starting radius (m).
+    pub radius_m: f64,
+    /// The cylinder's starting axis (camera frame); `None`: the dominant
+    /// plane's normal, else the camera's up.
+    pub axis: Option<DVec3>,
+    pub sigma_m: f64,
+}
+
+impl ManualRequest {
+    fn from_args(a: &FitArgs) -> Result<ManualRequest> {
+        let kind = a.kind.ok_or_else(|| EvalError::input("--mode manual", "needs --kind plane|sphere|cylinder|cone"))?;
+        let seed = a.seed_pixel.as_deref().ok_or_else(|| EvalError::input("--mode manual", "needs --seed-pixel COL,ROW"))?;
+        let v = numbers("--seed-pixel", seed, 2)?;
+        if v[0] < 0.0 || v[1] < 0.0 {
+            return Err(EvalError::input(format!("--seed-pixel {seed}"), "must not be negative"));
+        }
+        let axis = a.axis.as_deref().map(|s| numbers("--axis", s, 3).map(|v| DVec3::from_slice(&v))).transpose()?;
+        Ok(ManualRequest { kind, seed: (v[0] as usize, v[1] as usize), radius_m: a.radius_m.unwrap_or(0.05), axis, sigma_m: a.sigma_m })
+    }
+}
+
+/// The manual mode: the dominant plane (the table) set aside, the points
+/// within reach of the seed pixel's point fitted as the given kind from a
+/// start at the seed (the paper's "seed pixel or initial pose").
+pub fn manual(r: &ManualRequest, points: &[DVec3], w: usize, h: usize) -> Result<Found> {
+    let (kind, (col, row), radius) = (r.kind, r.seed, r.radius_m);
+    if col >= w || row >= h || points.len() != w * h {
+        return Err(EvalError::input(format!("--seed-pixel {col},{row}"), format!("outside the {w} x {h} frame")));
+    }
+    let seed_point = points[row * w + col];
+    if !seed_point.is_finite() {
+        return Err(EvalError::input(
+            format!("--seed-pixel {col},{row}"),
+            "that pixel has no valid range (or is a jump edge); choose another",
+        ));
+    }
+    if !(radius > 0.0 && radius.is_finite()) {
+        return Err(EvalError::input(format!("--radius-m {radius}"), "must be positive"));
+    }
+    let sigma = r.sigma_m;
+    let settings = FitSettings { sigma_m: sigma, ..FitSettings::default() };
+    let fail = |e: tofpipe_core::primitives::PrimitiveError| EvalError::input(format!("--mode manual --kind {kind:?}"), e.to_string());
+    // The dominant plane: its normal is the default axis, its inliers are
+    // not the object's (unless the plane is what is asked for).
+    let dominant = fit_plane_robust(points, &PlaneFitSettings { inlier_threshold_m: 3.0 * sigma, ..PlaneFitSettings::default() }).ok();
+    let reach = (3.0 * radius).max(0.05);
+    let on_plane =
+        |i: usize| dominant.as_ref().is_some_and(|d| kind != ManualKind::Plane && d.plane.signed_distance(points[i]).abs() < 3.0 * sigma);
+    let idx: Vec<usize> =
+        (0..points.len()).filter(|&i| points[i].is_finite() && (points[i] - seed_point).length() <= reach && !on_plane(i)).collect();
+    let region: Vec<DVec3> = idx.iter().map(|&i| points[i]).collect();
+    let axis = r.axis.unwrap_or_else(|| dominant.as_ref().map_or(DVec3::NEG_Y, |d| d.plane.normal));
+    let (shape, inliers, rms_m) = match kind {
+        ManualKind::Plane => {
+            let f = fit_plane_robust(&region, &PlaneFitSettings { inlier_threshold_m: 3.0 * sigma, ..PlaneFitSettings::default() })
+                .map_err(|e| EvalError::input("--mode manual --kind plane", e.to_string()))?;
+            (Shape::Plane(f.plane), f.inliers, f.rms_m)
+        }
+        ManualKind::Sphere => {
+            let f = fit_sphere(&region, Sphere::from_seed(seed_point, radius), &settings).map_err(fail)?;
+            (as_shape(f.primitive), f.inliers, f.rms_m)
+        }
+        ManualKind::Cylinder => {
+            let f = fit_cylinder(&region, Cylinder::from_seed(seed_point, axis, radius), &settings).map_err(fail)?;
+            (as_shape(f.primitive), f.inliers, f.rms_m)
+        }
+        ManualKind::Cone => {
+            let f = fit_cone(&region, None, &settings).map_err(fail)?;
+            (as_shape(f.primitive), f.inliers, f.rms_m)
+        }
+    };
+    let mut pixels: Vec<usize> = inliers.iter().map(|&k| idx[k]).collect();
+    pixels.sort_unstable();
+    Ok(Found { shape, parts: Vec::new(), pixels, rms_m })
+}
+
+fn as_shape(p: tofpipe_core::primitives::Primitive) -> Shape {
+    use tofpipe_core::primitives::Primitive as P;
+    match p {
+        P::Plane(x) => Shape::Plane(x),
+        P::Sphere(x) => Shape::Sphere(x),
+        P::Cylinder(x) => Shape::Cylinder(x),
+        P::Cone(x) => Shape::Cone(x),
+    }
+}
+
+/// `tofpipe fit`: fits, writes the folder, returns a summary.
+pub fn run(a: &FitArgs) -> Result<String> {
+    crate::diagnose::output::check_out_dir_marked(&a.out, output::FILE, Some(output::FORMAT))?;
+    let outcome = fit(a)?;
+    let doc = output::document(a, &outcome);
+    output::write(&a.out, &doc, &outcome)?;
+    Ok(output::summary(&doc, &a.out))
+}
+
+/// The folder's files.
+pub fn files(out: &Path) -> [PathBuf; 3] {
+    [out.join(output::FILE), out.join("segments.png"), out.join("overlay.png")]
+}
