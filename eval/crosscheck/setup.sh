@@ -15,7 +15,8 @@ if ! ls /usr/lib/x86_64-linux-gnu/libLLVM*19* >/dev/null 2>&1 && [ -z "${DRJIT_L
         exit 1
     fi
 fi
-if ! "$venv/bin/python" -c 'import mitsuba, mitransient' >/dev/null 2>&1 || ! cmp -s "$here/requirements.txt" "$venv/.requirements.txt"; then
+# mitransient refuses to import before a Mitsuba variant is chosen.
+if ! "$venv/bin/python" -c 'import mitsuba as mi; mi.set_variant("llvm_ad_mono"); import mitransient' >/dev/null 2>&1 || ! cmp -s "$here/requirements.txt" "$venv/.requirements.txt"; then
     echo "creating $venv"
     python3 -m venv "$venv"
     "$venv/bin/pip" install -q --disable-pip-version-check -r "$here/requirements.txt"

@@ -5,6 +5,7 @@
 use serde_json::{Value, json};
 
 use super::images::{Frame, Side};
+use super::object_regions::CORNER_REGION_PREFIX;
 use super::range_error::ErrorImages;
 use super::regions::{depth_edges, regions};
 use super::settings::Setting;
@@ -58,7 +59,11 @@ pub fn compare(fr: &Frame, mesh: &Side, analytic: &Side, mi: &Side, sets: &[Sett
     // Pixels at junction-opening rims, where the mesh's cut (to within one
     // facet) shows another surface than the exact cut, are counted apart:
     // a gap over 1 mm along the normal.
-    let candidates: Vec<usize> = both.iter().copied().filter(|&i| hit(analytic, i) && fr.label_analytic[i] == fr.label[i]).collect();
+    // Both must see the same surface: the same label, and the same owner
+    // with normals within the facets' tilt (object scenes: every object is
+    // labelled "object", a cylinder's cap and side are one object).
+    let candidates: Vec<usize> =
+        both.iter().copied().filter(|&i| hit(analytic, i) && fr.label_analytic[i] == fr.label[i] && fr.same_surface[i]).collect();
     let rim = |i: usize| ((analytic.depth[i] - mi.depth[i]) * fr.cos_analytic[i]).abs() > 1e-3;
     let rims = candidates.iter().filter(|&&i| rim(i)).count();
     let same: Vec<usize> = candidates.iter().copied().filter(|&i| !rim(i)).collect();
@@ -152,7 +157,11 @@ pub fn compare(fr: &Frame, mesh: &Side, analytic: &Side, mi: &Side, sets: &[Sett
                     "within": ok, "noise_small_enough": meaningful,
                 }),
             );
-            if set.checked && !ok && (check_regions || name == "image") {
+            // The image mean is always checked, and so are the corners
+            // where a table meets the objects on it (near the camera and
+            // thousands of pixels: as well converged as the image mean at
+            // the samples that leave far regions biased).
+            if set.checked && !ok && (check_regions || name == "image" || name.starts_with(CORNER_REGION_PREFIX)) {
                 failures.push(format!("{} {line}", set.key));
             }
         }
@@ -188,7 +197,7 @@ pub fn compare(fr: &Frame, mesh: &Side, analytic: &Side, mi: &Side, sets: &[Sett
         "depth_crack_pixels": cracks,
         "depth_max_abs_mm_including_cracks": depth_max_raw,
         "multipath_depth_edge_pixels": edges,
-        "multipath_checks": if check_regions { "image and regions" } else { "image mean (regions reported)" },
+        "multipath_checks": if check_regions { "image and regions" } else { "image mean and object corners (other regions reported)" },
         "depth_analytic_max_abs_mm": an_abs_max,
         "depth_analytic_normal_gap_min_mm": gap_min,
         "depth_analytic_normal_gap_max_mm": gap_max,
@@ -237,5 +246,38 @@ mod tests {
         let r = compare(&fr, &good, &good, &side(w, h, f, 0.0, 0.5, 0.005), sets, true);
         assert_eq!(r["agree"], false, "{r:#}");
         assert!(r["failures"].as_array().unwrap().iter().any(|x| x.as_str().unwrap().starts_with("bounces_1 image")));
+    }
+
+    /// A multipath error of 5 mm (55 mm for 50) on a tenth of the pixels moves
+    /// the image mean by 0.5 mm (inside its 2.6 mm tolerance): checking
+    /// the image mean only, it is caught where those pixels are a corner
+    /// region and only reported where they are another object region.
+    #[test]
+    fn corner_regions_are_checked_with_the_image_mean() {
+        let (w, h, f) = (40, 30, 20e6);
+        let n = w * h;
+        let sets = &settings(8, false)[..2];
+        let good = side(w, h, f, 0.0, 0.5, 0.0);
+        let off = side(w, h, f, 0.0, 0.5, 0.005);
+        let mask: Vec<bool> = (0..n).map(|i| i % 10 == 3).collect();
+        let mut bad = good.clone();
+        for (b, o) in bad.multipath.iter_mut().zip(&off.multipath) {
+            for (k, (re, im)) in b.re.iter_mut().zip(b.im.iter_mut()).enumerate() {
+                for i in (0..n).filter(|&i| mask[i]) {
+                    re[i] = o.re[k][i];
+                    im[i] = o.im[k][i];
+                }
+            }
+        }
+        for (name, caught) in [("object_corners_table", true), ("object_sphere", false)] {
+            let mut fr = frame(w, h);
+            fr.object_regions = vec![(name.to_string(), mask.clone())];
+            let r = compare(&fr, &good, &good, &bad, sets, false);
+            let d = r["multipath"]["bounces_1"]["regions"][name]["diff_mm"].as_f64().unwrap();
+            assert!((d + 5.0).abs() < 1e-3, "{name}: {d}");
+            assert_eq!(r["agree"], !caught, "{name}: {r:#}");
+            let image = r["multipath"]["bounces_1"]["regions"]["image"]["diff_mm"].as_f64().unwrap();
+            assert!((image + 0.5).abs() < 1e-3, "{image}");
+        }
     }
 }

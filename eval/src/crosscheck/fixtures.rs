@@ -42,5 +42,7 @@ pub(super) fn frame(w: usize, h: usize) -> Frame {
         cos_analytic: vec![0.5; n],
         sagitta_m: 1.5e-5,
         bulge_m: 0.0,
+        same_surface: vec![true; n],
+        object_regions: Vec::new(),
     }
 }

@@ -50,4 +50,10 @@ pub struct Frame {
     /// Largest distance of a facet behind the true surface (inner side of
     /// bends), see [`Mesh::bulge_m`].
     pub bulge_m: f64,
+    /// Per pixel: the analytic and the mesh centre rays hit the same
+    /// surface (owner and normal, `centre_hits::same_surface`).
+    pub same_surface: Vec<bool>,
+    /// Scenes with objects: named pixel masks of the object regions
+    /// (`object_regions`), empty otherwise.
+    pub object_regions: Vec<(String, Vec<bool>)>,
 }

@@ -14,13 +14,20 @@
 //!   phasor minus range of the direct phasor over the pixel) with 1 and 2
 //!   indirect bounces and without a limit, as image means and ring / label
 //!   region means, with the noise of each estimate from independent passes.
+//!   Scenes with free-standing objects add regions per solid kind, per
+//!   plane and the table-object corners ([`object_regions`]).
 //!
 //! Surfaces: two-sided Lambertian triangles in both renderers (Mitsuba's
 //! `twosided` BSDF, tofpipe's two-sided triangles). The mesh cuts junction
 //! openings to within one facet, so a few rays there reach the back of a
 //! facet; Mitsuba always stops a ray at a back face (and a one-sided BSDF
 //! would make it black) while tofpipe's one-sided triangles let it pass:
-//! two-sided surfaces make both treat those facets alike.
+//! two-sided surfaces make both treat those facets alike. The same holds
+//! for free-standing objects: a solid's facets face outward, but a plane
+//! object is one rectangle facing its normal, and tofpipe's analytic
+//! rectangle is seen from either side (a wall seen from behind, a board
+//! turned away): Mitsuba renders it from both sides only through the
+//! two-sided BSDF, which the driver gives every mesh.
 //!
 //! Camera conventions: tofpipe's camera frame is x right, y down, z forward
 //! with pixel centres at integer coordinates; Mitsuba's is x left, y up,
@@ -40,12 +47,14 @@ use tofpipe_sim::profile::CameraProfile;
 use tofpipe_sim::render::Renderer;
 use tofpipe_sim::scene::Scene;
 
+mod centre_hits;
 mod compare;
 mod export;
 #[cfg(test)]
 mod fixtures;
 mod images;
 mod mitsuba_side;
+mod object_regions;
 mod python_env;
 mod range_error;
 mod regions;
@@ -60,6 +69,7 @@ pub use compare::{
     MULTIPATH_TOL_REL, compare,
 };
 pub use images::{Frame, Passes, Side};
+pub use object_regions::{CORNER_MARGIN_M, CORNER_REGION_PREFIX};
 pub use python_env::target_dir;
 pub use regions::{DEPTH_EDGE_REL, RINGS_PX};
 pub use report::{summary, write_diff_png};
@@ -67,8 +77,10 @@ pub use settings::{MAX_PASS_SPP, SUBPIXEL_N, Setting, passes_for, settings};
 pub use timing::TIMING_TARGET_MM;
 pub use tofpipe_side::tofpipe_side;
 
+use centre_hits::{centre_hits, facet_normal_tolerance_rad, same_surface};
 use export::{export, local_f32_mesh, world_mesh};
 use mitsuba_side::mitsuba_side;
+use object_regions::object_regions;
 use python_env::python_path;
 use range_error::{Use, range_error};
 use report::write_f32;
@@ -100,8 +112,8 @@ pub struct Options {
     /// eval/crosscheck/setup.sh when missing).
     pub python: Option<PathBuf>,
     pub seed: u64,
-    /// Check the multipath agreement of every ring / label region, not
-    /// only of the image mean.
+    /// Check the multipath agreement of every ring / label / object
+    /// region, not only of the image mean and the table-object corners.
     pub check_regions: bool,
     /// Time to a per-pixel noise of TIMING_TARGET_MM of the one-bounce
     /// multipath range error: samples per pixel to measure at (empty: not
@@ -150,7 +162,8 @@ fn run_steps(opt: &Options) -> Result<(String, bool), String> {
     }
     let r = Renderer::new(&scene, CameraProfile::load("ideal", &[]).map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
     let (w, h) = (r.camera.width, r.camera.height);
-    let origin = r.pose(opt.frame).map_err(|e| e.to_string())?.position;
+    let pose = r.pose(opt.frame).map_err(|e| e.to_string())?;
+    let origin = pose.position;
     let local = local_f32_mesh(&exact, origin);
     let mesh = world_mesh(&local, origin);
     export(&opt.out, &scene.file.name, &local, origin, &r, opt.frame, &sets, &mi_spp, perturb, opt.seed, &opt.timing, opt.timing_draws)?;
@@ -163,6 +176,8 @@ fn run_steps(opt: &Options) -> Result<(String, bool), String> {
         tofpipe_side(&scene, || Some(SceneGeometry::from_mesh_sided(&mesh, true)), opt.frame, &sets, &spp, opt.seed)?;
     let (an_side, label_an, cos_an) = tofpipe_side(&scene, || None, opt.frame, &sets[..0], &[], opt.seed)?;
     let t_tof = t0.elapsed().as_secs_f64();
+    let hits_an = centre_hits(&r.geom, &r.camera, &pose);
+    let hits_mesh = centre_hits(&SceneGeometry::from_mesh_sided(&mesh, true), &r.camera, &pose);
     let fr = Frame {
         width: w,
         height: h,
@@ -174,6 +189,8 @@ fn run_steps(opt: &Options) -> Result<(String, bool), String> {
         cos_analytic: cos_an,
         sagitta_m: mesh.sagitta_m,
         bulge_m: mesh.bulge_m,
+        same_surface: same_surface(&hits_an, &hits_mesh, facet_normal_tolerance_rad(opt.segments)),
+        object_regions: object_regions(&net.objects, &hits_an),
     };
     let mut report = compare(&fr, &mesh_side, &an_side, &mi, &sets, opt.check_regions);
     if !opt.timing.is_empty() {
@@ -209,6 +226,11 @@ fn run_steps(opt: &Options) -> Result<(String, bool), String> {
         o.insert("frame".into(), json!(opt.frame));
         o.insert("segments".into(), json!(opt.segments));
         o.insert("triangles".into(), json!(mesh.triangles.len()));
+        // A triangle carries its primitive's constant albedo: both sides
+        // render these boards plain (the analytic side's amplitude, which
+        // is reported, not checked, shows the squares).
+        let boards: Vec<&str> = net.objects.iter().filter(|o| o.checkerboard.is_some()).map(|o| o.id.as_str()).collect();
+        o.insert("checkerboards_rendered_plain".into(), json!(boards));
         o.insert("perturb".into(), json!({"albedo_factor": perturb.0, "camera_offset_m": perturb.1}));
         o.insert("mitsuba_seconds".into(), json!(t_mi));
         o.insert("tofpipe_seconds".into(), json!(t_tof));

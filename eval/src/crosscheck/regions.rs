@@ -1,5 +1,6 @@
 //! The pixel regions of the averages (the image, rings about the principal
-//! point, tofpipe's labels) and the depth-edge pixels kept out of them.
+//! point, tofpipe's labels, the object regions of object scenes) and the
+//! depth-edge pixels kept out of them.
 
 use super::images::Frame;
 
@@ -18,7 +19,8 @@ use super::images::Frame;
 pub const DEPTH_EDGE_REL: f64 = 0.2;
 
 /// Regions for the averages: rings of radius (px) about the principal
-/// point, and tofpipe's labels.
+/// point, and tofpipe's labels; object scenes add theirs
+/// ([`super::object_regions`]).
 pub const RINGS_PX: [f64; 6] = [0.0, 20.0, 40.0, 60.0, 80.0, f64::INFINITY];
 
 pub(super) fn regions(fr: &Frame, valid: &[bool]) -> Vec<(String, Vec<usize>)> {
@@ -35,9 +37,14 @@ pub(super) fn regions(fr: &Frame, valid: &[bool]) -> Vec<(String, Vec<usize>)> {
         let name = if hi.is_finite() { format!("ring_{lo:.0}_{hi:.0}px") } else { format!("ring_{lo:.0}px_out") };
         out.push((name, px));
     }
-    for (code, name) in [(1.0, "label_pipe_wall"), (2.0, "label_branch_or_bend"), (3.0, "label_end_wall"), (4.0, "label_obstacle")] {
+    for (code, name) in
+        [(1.0, "label_pipe_wall"), (2.0, "label_branch_or_bend"), (3.0, "label_end_wall"), (4.0, "label_obstacle"), (5.0, "label_object")]
+    {
         let px: Vec<usize> = (0..valid.len()).filter(|&i| valid[i] && fr.label[i] == code).collect();
         out.push((name.to_string(), px));
+    }
+    for (name, mask) in &fr.object_regions {
+        out.push((name.clone(), (0..valid.len()).filter(|&i| valid[i] && mask[i]).collect()));
     }
     // Regions under 50 pixels are too noisy to mean anything.
     out.retain(|(_, px)| px.len() >= 50);

@@ -39,11 +39,12 @@ pub(super) fn write_f32(path: &Path, v: &[f64]) -> Result<(), String> {
 pub fn summary(r: &Value, out: &Path, seconds: f64) -> String {
     let g = |k: &str| r[k].as_f64().unwrap_or(f64::NAN);
     let mut s = format!(
-        "crosscheck {} frame {} ({} triangles, sagitta {:.1} um) in {:.0} s: {}\n",
+        "crosscheck {} frame {} ({} triangles, sagitta {:.1} um, bulge {:.1} um) in {:.0} s: {}\n",
         r["scene"].as_str().unwrap_or("?"),
         r["frame"],
         r["triangles"],
         g("sagitta_mm") * 1e3,
+        g("bulge_mm") * 1e3,
         seconds,
         if r["agree"].as_bool() == Some(true) { "AGREE" } else { "MISMATCH" }
     );
@@ -107,6 +108,29 @@ pub fn summary(r: &Value, out: &Path, seconds: f64) -> String {
                         ""
                     }
                 );
+            }
+        }
+    }
+    // Object scenes: the solids and the corners where they meet a plane.
+    if let Some(m) = r["multipath"].as_object() {
+        for (k, v) in m {
+            let Some(regs) = v["regions"].as_object() else { continue };
+            let cells: Vec<String> = regs
+                .iter()
+                .filter(|(name, _)| name.as_str() == "objects" || name.starts_with("object_corners_"))
+                .map(|(name, x)| {
+                    let f = |key: &str| x[key].as_f64().unwrap_or(f64::NAN);
+                    format!(
+                        "{name} {:.2} / {:.2} mm (diff {:+.2}, tol {:.2})",
+                        f("tofpipe_mean_mm"),
+                        f("mitsuba_mean_mm"),
+                        f("diff_mm"),
+                        f("tolerance_mm")
+                    )
+                })
+                .collect();
+            if !cells.is_empty() {
+                s += &format!("    {k:10} {}\n", cells.join(", "));
             }
         }
     }

@@ -203,8 +203,18 @@ impl ManualRequest {
     }
 }
 
-/// The manual mode: the dominant plane (the table) set aside, the points
-/// within reach of the seed pixel's point fitted as the given kind from a
+/// Neighbouring pixels of one surface lie closer than this in space (m):
+/// at 1 m a pixel spans 5 mm, a surface seen at 70 degrees 15 mm.
+pub const JOIN_M: f64 = 0.02;
+
+/// A plane in a cylinder's blob whose normal is within 15 degrees of the
+/// start axis is its cap (assumed: objects stand within a few degrees of
+/// upright, and the camera model tilts them by up to about 10).
+const CAP_COS: f64 = 0.966;
+
+/// The manual mode: the dominant plane (the table) set aside, the seed
+/// pixel's blob (pixels joined to it through neighbours closer than
+/// [`JOIN_M`], within three radii of it) fitted as the given kind from a
 /// start at the seed (the paper's "seed pixel or initial pose").
 pub fn manual(r: &ManualRequest, points: &[DVec3], w: usize, h: usize) -> Result<Found> {
     let (kind, (col, row), radius) = (r.kind, r.seed, r.radius_m);
@@ -230,10 +240,48 @@ pub fn manual(r: &ManualRequest, points: &[DVec3], w: usize, h: usize) -> Result
     let reach = (3.0 * radius).max(0.05);
     let on_plane =
         |i: usize| dominant.as_ref().is_some_and(|d| kind != ManualKind::Plane && d.plane.signed_distance(points[i]).abs() < 3.0 * sigma);
-    let idx: Vec<usize> =
-        (0..points.len()).filter(|&i| points[i].is_finite() && (points[i] - seed_point).length() <= reach && !on_plane(i)).collect();
-    let region: Vec<DVec3> = idx.iter().map(|&i| points[i]).collect();
+    // The seed's blob: pixels joined to it through neighbours less than
+    // JOIN_M apart in space, off the dominant plane, within reach.
+    let ok = |i: usize| points[i].is_finite() && (points[i] - seed_point).length() <= reach && !on_plane(i);
+    let mut seen = vec![false; points.len()];
+    let mut idx = Vec::new();
+    let mut stack = vec![row * w + col];
+    seen[row * w + col] = true;
+    while let Some(i) = stack.pop() {
+        idx.push(i);
+        let (c, r) = ((i % w) as i64, (i / w) as i64);
+        for (dc, dr) in [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)] {
+            let (nc, nr) = (c + dc, r + dr);
+            if nc < 0 || nr < 0 || nc >= w as i64 || nr >= h as i64 {
+                continue;
+            }
+            let j = nr as usize * w + nc as usize;
+            if !seen[j] && ok(j) && (points[j] - points[i]).length() < JOIN_M {
+                seen[j] = true;
+                stack.push(j);
+            }
+        }
+    }
+    idx.sort_unstable();
     let axis = r.axis.unwrap_or_else(|| dominant.as_ref().map_or(DVec3::NEG_Y, |d| d.plane.normal));
+    // A cylinder's or cone's flat top in the blob: the pixels of its upper
+    // part (the top quarter of its extent along the axis) that lie on a
+    // plane across the axis are the cap's, not the side's.
+    if matches!(kind, ManualKind::Cylinder | ManualKind::Cone) && !idx.is_empty() {
+        let up = axis.normalize_or_zero();
+        let hs: Vec<f64> = idx.iter().map(|&i| points[i].dot(up)).collect();
+        let (lo, hi) = hs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(*v), h.max(*v)));
+        let top: Vec<usize> = idx.iter().zip(&hs).filter(|(_, h)| **h >= hi - 0.25 * (hi - lo)).map(|(i, _)| *i).collect();
+        let pts: Vec<DVec3> = top.iter().map(|&i| points[i]).collect();
+        let s = PlaneFitSettings { inlier_threshold_m: 2.0 * sigma, min_inliers: 20, ..PlaneFitSettings::default() };
+        if let Ok(cap) = fit_plane_robust(&pts, &s)
+            && cap.plane.normal.dot(up).abs() > CAP_COS
+        {
+            // Every blob pixel on the cap's plane (its rim included).
+            idx.retain(|&i| cap.plane.signed_distance(points[i]).abs() > 2.0 * sigma);
+        }
+    }
+    let region: Vec<DVec3> = idx.iter().map(|&i| points[i]).collect();
     let (shape, inliers, rms_m) = match kind {
         ManualKind::Plane => {
             let f = fit_plane_robust(&region, &PlaneFitSettings { inlier_threshold_m: 3.0 * sigma, ..PlaneFitSettings::default() })

@@ -177,7 +177,7 @@ pub fn calibrated(shot: &Shot, cal: Option<&RangeCalibration>, table: &str) -> R
 /// The recognition modes on a calibrated table-top frame: the mean
 /// translation error of the objects the automatic mode finds (and how many
 /// of the curved and box objects it finds), and that of the manual mode
-/// seeded at each curved object's middle pixel with its true radius.
+/// seeded at each curved object's central pixel with its true radius.
 pub fn recognition(shot: &Shot, range: &[f32]) -> Result<((f64, usize, usize), f64)> {
     let (pts, _) = fit_cmd::points_of(&shot.camera, range);
     let (w, h) = (shot.camera.width, shot.camera.height);
@@ -199,8 +199,15 @@ pub fn recognition(shot: &Shot, range: &[f32]) -> Result<((f64, usize, usize), f
     let auto_mean = if auto_errs.is_empty() { f64::NAN } else { auto_errs.iter().sum::<f64>() / auto_errs.len() as f64 };
     let mut manual_errs = Vec::new();
     for o in objects.iter().filter(|o| matches!(o.kind.as_str(), "sphere" | "cylinder" | "cone")) {
+        // The object's valid pixel nearest the centroid of its pixels.
         let px: Vec<usize> = (0..shot.object.len()).filter(|&i| shot.object[i] == o.index as f32 && pts[i].is_finite()).collect();
-        let Some(&mid) = px.get(px.len() / 2) else { continue };
+        if px.is_empty() {
+            continue;
+        }
+        let (sx, sy) = px.iter().fold((0.0, 0.0), |(x, y), &i| (x + (i % w) as f64, y + (i / w) as f64));
+        let (cx, cy) = (sx / px.len() as f64, sy / px.len() as f64);
+        let d = |i: usize| ((i % w) as f64 - cx).hypot((i / w) as f64 - cy);
+        let Some(&mid) = px.iter().min_by(|a, b| d(**a).total_cmp(&d(**b))) else { continue };
         let kind = match o.kind.as_str() {
             "sphere" => ManualKind::Sphere,
             "cylinder" => ManualKind::Cylinder,
