@@ -142,9 +142,13 @@ fn grasping_observations_are_zero_for_the_ideal_camera() {
     let d = tofpipe_eval::diagnose::grasping::run(&opts).unwrap();
     assert_eq!(d.variants.len(), 1, "the ideal profile has no defect to switch off");
     let value = |k: &str| d.observations.iter().find(|o| o.key == k).unwrap().values["defaults"].unwrap();
-    for (k, bound) in
-        [("cylinder_radius_deficit", 0.5), ("sphere_radius_deficit", 0.5), ("cylinder_lean", 0.5), ("board_shift", 0.5), ("calibrated_table_error", 0.5)]
-    {
+    for (k, bound) in [
+        ("cylinder_radius_deficit", 0.5),
+        ("sphere_radius_deficit", 0.5),
+        ("cylinder_lean", 0.5),
+        ("board_shift", 0.5),
+        ("calibrated_table_error", 0.5),
+    ] {
         assert!(value(k).abs() < bound, "{k}: {}", value(k));
     }
     assert!(tmp.path().join("g/grasping.md").is_file());
