@@ -141,7 +141,14 @@ fn dataset_text() -> String {
             time_s: 0.0,
             file: "frames/000000.exr".into(),
             pose: Pose { position: [0.0; 3], rotation_xyzw: [0.0, 0.0, 0.0, 1.0] },
-            truth: FrameTruth { run: "a".into(), landmarks: vec![], obstacles: vec![], pipe_axis: None, route_arc_m: None, objects: vec![] },
+            truth: FrameTruth {
+                run: "a".into(),
+                landmarks: vec![],
+                obstacles: vec![],
+                pipe_axis: None,
+                route_arc_m: None,
+                objects: vec![],
+            },
         }],
     };
     serde_json::to_string_pretty(&meta).unwrap()

@@ -219,7 +219,14 @@ fn navigate_dataset_writes_detections_tracks_and_deviation_images() {
             time_s: t,
             file,
             pose: Pose { position: [0.0; 3], rotation_xyzw: [0.0, 0.0, 0.0, 1.0] },
-            truth: FrameTruth { run: "a".into(), landmarks: vec![], obstacles: vec![], pipe_axis: None, route_arc_m: None, objects: vec![] },
+            truth: FrameTruth {
+                run: "a".into(),
+                landmarks: vec![],
+                obstacles: vec![],
+                pipe_axis: None,
+                route_arc_m: None,
+                objects: vec![],
+            },
         });
     }
     let meta = DatasetMeta {

@@ -129,7 +129,14 @@ fn write_dataset(dir: &Path) -> String {
             time_s: i as f64 * 0.1,
             file,
             pose: Pose { position: [0.0; 3], rotation_xyzw: [0.0, 0.0, 0.0, 1.0] },
-            truth: FrameTruth { run: "a".into(), landmarks: vec![], obstacles: vec![], pipe_axis: None, route_arc_m: None, objects: vec![] },
+            truth: FrameTruth {
+                run: "a".into(),
+                landmarks: vec![],
+                obstacles: vec![],
+                pipe_axis: None,
+                route_arc_m: None,
+                objects: vec![],
+            },
         });
     }
     let meta = DatasetMeta {

@@ -35,11 +35,11 @@
 //! panic; non-finite points are ignored. Nothing here draws random
 //! numbers: the same points give the same fit.
 
+/// The automatic mode: hypotheses from principal curvatures, composites (caps, boxes).
+pub mod auto;
 pub mod cone;
 pub mod cylinder;
 pub mod sphere;
-/// The automatic mode: hypotheses from principal curvatures, composites (caps, boxes).
-pub mod auto;
 
 use crate::plane::sym_eigen3;
 use crate::plane::{Plane, SymEigen3};
