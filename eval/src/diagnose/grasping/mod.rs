@@ -141,11 +141,12 @@ fn scene(name: &str) -> Result<Scene> {
     Ok(Scene::load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes").join(format!("{name}.toml")))?)
 }
 
-/// Every observation of one profile: `key -> value or why not`.
-fn observe(
-    profile: &CameraProfile,
-    scenes: &[Scene; 3],
-) -> Result<(BTreeMap<&'static str, std::result::Result<f64, String>>, (usize, usize))> {
+/// Each observation's value, or why there is none, by key.
+type Values = BTreeMap<&'static str, std::result::Result<f64, String>>;
+
+/// Every observation of one profile, and (found, in view) of the
+/// automatic mode.
+fn observe(profile: &CameraProfile, scenes: &[Scene; 3]) -> Result<(Values, (usize, usize))> {
     let seed = 3;
     let [tabletop, boards, walls] = scenes;
     let top = measure::shots(tabletop, profile, seed)?;
@@ -217,7 +218,7 @@ pub fn run(opts: &GraspingOptions) -> Result<GraspingDiagnosis> {
     let mut vs = vec![variants::defaults()];
     vs.extend(variants::defects_off(&enabled));
     let bar = if opts.progress { indicatif::ProgressBar::new(vs.len() as u64) } else { indicatif::ProgressBar::hidden() };
-    let mut values: BTreeMap<String, BTreeMap<&'static str, std::result::Result<f64, String>>> = BTreeMap::new();
+    let mut values: BTreeMap<String, Values> = BTreeMap::new();
     let mut auto_found = BTreeMap::new();
     for v in &vs {
         bar.set_message(v.label.clone());
@@ -245,11 +246,7 @@ pub fn run(opts: &GraspingOptions) -> Result<GraspingDiagnosis> {
     Ok(d)
 }
 
-fn summarise(
-    o: &Observation,
-    vs: &[Variant],
-    values: &BTreeMap<String, BTreeMap<&'static str, std::result::Result<f64, String>>>,
-) -> ObservationResult {
+fn summarise(o: &Observation, vs: &[Variant], values: &BTreeMap<String, Values>) -> ObservationResult {
     let (mut vals, mut notes) = (BTreeMap::new(), BTreeMap::new());
     for v in vs {
         match values.get(&v.key).and_then(|m| m.get(o.key)) {
