@@ -161,38 +161,30 @@ pub fn read(data: &Path, frame: usize, data_dir: Option<&Path>, camera: Option<&
 /// frame's camera) or a stage-2 range map; refused when it was made for
 /// another sensor size.
 pub fn apply_calibration(frame: &mut FitFrame, cal_path: &Path) -> Result<()> {
-    if tofpipe_core::intrinsics::format_of(cal_path)? == tofpipe_core::intrinsics::FORMAT {
-        let cal = tofpipe_core::intrinsics::IntrinsicsCalibration::load(cal_path)?;
-        if (cal.width, cal.height) != (frame.camera.width, frame.camera.height) {
-            return Err(EvalError::Core(CoreError::Invalid {
-                path: cal_path.to_path_buf(),
-                message: format!(
-                    "width, height = {} x {}: this calibration is for another sensor; the frame {} is {} x {}",
-                    cal.width,
-                    cal.height,
-                    frame.path.display(),
-                    frame.camera.width,
-                    frame.camera.height
-                ),
-            }));
+    let same_sensor = |size: (usize, usize)| -> Result<()> {
+        if size == (frame.camera.width, frame.camera.height) {
+            return Ok(());
         }
-        frame.camera = cal.camera();
-        return Ok(());
-    }
-    let cal = RangeCalibration::load(cal_path)?;
-    if (cal.width, cal.height) != (frame.camera.width, frame.camera.height) {
-        return Err(EvalError::Core(CoreError::Invalid {
+        Err(EvalError::Core(CoreError::Invalid {
             path: cal_path.to_path_buf(),
             message: format!(
                 "width, height = {} x {}: this calibration is for another sensor; the frame {} is {} x {}",
-                cal.width,
-                cal.height,
+                size.0,
+                size.1,
                 frame.path.display(),
                 frame.camera.width,
                 frame.camera.height
             ),
-        }));
+        }))
+    };
+    if tofpipe_core::intrinsics::format_of(cal_path)? == tofpipe_core::intrinsics::FORMAT {
+        let cal = tofpipe_core::intrinsics::IntrinsicsCalibration::load(cal_path)?;
+        same_sensor((cal.width, cal.height))?;
+        frame.camera = cal.camera();
+        return Ok(());
     }
+    let cal = RangeCalibration::load(cal_path)?;
+    same_sensor((cal.width, cal.height))?;
     cal.apply(&mut frame.range)?;
     Ok(())
 }

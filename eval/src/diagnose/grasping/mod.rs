@@ -261,10 +261,7 @@ fn summarise(o: &Observation, vs: &[Variant], values: &BTreeMap<String, Values>)
         }
     }
     let def = vals.get("defaults").copied().flatten();
-    let mut changes: Vec<(String, f64)> =
-        vs.iter().filter_map(|v| Some((v.key.strip_prefix("no_")?.to_string(), vals.get(&v.key).copied().flatten()? - def?))).collect();
-    changes.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
-    let cause = changes.first().filter(|c| c.1 != 0.0).map(|c| c.0.clone());
+    let (changes, cause) = super::paper::changes_and_cause(vs, &vals);
     ObservationResult {
         key: o.key.into(),
         what: o.what.into(),

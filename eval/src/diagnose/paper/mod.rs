@@ -249,6 +249,22 @@ pub fn run(opts: &PaperOptions) -> Result<PaperDiagnosis> {
 }
 
 /// Whether the starting profile has stage `name` on.
+/// Each defect's change of a value (`value(off) - value(defaults)`),
+/// largest first, and the defect of the largest change (its cause).
+pub(crate) fn changes_and_cause(variants: &[Variant], vals: &BTreeMap<String, Option<f64>>) -> (Vec<(String, f64)>, Option<String>) {
+    let def = vals.get("defaults").copied().flatten();
+    let mut changes: Vec<(String, f64)> = variants
+        .iter()
+        .filter_map(|v| {
+            let name = v.key.strip_prefix("no_")?;
+            Some((name.to_string(), vals.get(&v.key).copied().flatten()? - def?))
+        })
+        .collect();
+    changes.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
+    let cause = changes.first().filter(|c| c.1 != 0.0).map(|c| c.0.clone());
+    (changes, cause)
+}
+
 pub(crate) fn is_on(table: &toml::Table, name: &str) -> bool {
     profile_entry(table, &format!("sensor.{name}.enabled")).and_then(|e| e.as_bool()).unwrap_or(false)
 }
@@ -275,15 +291,7 @@ fn summarise(
         }
     }
     let def = vals.get("defaults").copied().flatten();
-    let mut changes: Vec<(String, f64)> = variants
-        .iter()
-        .filter_map(|v| {
-            let name = v.key.strip_prefix("no_")?;
-            Some((name.to_string(), vals.get(&v.key).copied().flatten()? - def?))
-        })
-        .collect();
-    changes.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
-    let cause = changes.first().filter(|c| c.1 != 0.0).map(|c| c.0.clone());
+    let (changes, cause) = changes_and_cause(variants, &vals);
     let fitted = vals.get("fitted").copied().flatten();
     ObservationResult {
         key: o.key.into(),
