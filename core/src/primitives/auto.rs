@@ -20,7 +20,9 @@
 //!    sigma` straddles an edge and is dropped.
 //! 3. Hypotheses. A curvature is "zero" below `max(flat_sigmas * s_k,
 //!    1 / max_radius_m)`, `s_k` its standard deviation from the quadric
-//!    fit's normal equations and the noise level `sigma_m`. Both zero: a
+//!    fit's normal equations and the noise the quadric leaves (floored at
+//!    `sigma_m / 10`: a frame less noisy than `sigma_m` shows curvature in
+//!    the small window). Both zero: a
 //!    plane (normal of the local frame). Otherwise a sphere of radius
 //!    `2 / (k1 + k2)` (equal curvatures) and a cylinder of radius `1 / k1`
 //!    along the direction of `k2` (one zero), and a cone started from the
@@ -29,7 +31,10 @@
 //!    the smaller curvature is zero also a plane. Each hypothesis is
 //!    fitted by the existing fits ([`super::fit_sphere`],
 //!    [`super::fit_cylinder`], [`super::fit_cone`] with the hypothesis as
-//!    the initial pose, on the free pixels within `reach_m` of the seed;
+//!    the initial pose, on the free pixels within `reach_m` of the seed
+//!    and within twice the start's radius of its centre or axis; cones
+//!    from four starts, nearly the cylinder and 0.3 rad, opening either
+//!    way, a further start winning only by the RMS rule of step 4;
 //!    planes by least squares over all free pixels), segmented at `k *
 //!    sigma` and cut to the 4-connected image region of its inliers that
 //!    holds the seed (else the largest), so that two separate objects of
@@ -47,6 +52,11 @@
 //!    factor `1 + curved_margin` and a cone the cylinder by `1 +
 //!    cone_margin` (and open at least `min_cone_half_angle_deg`): the
 //!    simpler model is kept unless the richer one explains clearly more.
+//!    Between two curved models of one surface (half their pixels shared) within
+//!    `cone_margin` of each other's pixel count, the one leaving
+//!    `rms_ratio` times less RMS wins (a `sigma_m` above the real noise
+//!    lets a wrong surface gather a few pixels more in its wide band).
+//!    A cone refitted below `min_cone_half_angle_deg` becomes a cylinder.
 //!    Curved models with a radius outside `[min_radius_m, max_radius_m]`
 //!    are refused. The round's winner (most pixels) is refitted on its
 //!    region, its region is taken, and the rounds go on until
@@ -159,6 +169,15 @@ pub struct AutoSettings {
     pub cone_margin: f64,
     /// Smallest half-angle of a cone (degrees). Default 4 (assumed).
     pub min_cone_half_angle_deg: f64,
+    /// Of two models of one surface (sharing most pixels), the one with
+    /// at least `1 - cone_margin` of the other's pixels also wins when the
+    /// other's RMS exceeds its own by this factor: with `sigma_m` set well
+    /// above the frame's real noise the wide band lets a wrong surface (a
+    /// cylinder on a cone) gather a few pixels more. Default 1.3 (assumed:
+    /// a misfit adds in quadrature to the noise, so 1.3 needs a misfit of
+    /// 0.83 times the noise; a cone on a true cylinder, one parameter
+    /// more, lowers the RMS by far less).
+    pub rms_ratio: f64,
     /// Planes whose points spread (bounding-box diagonal) beyond this stay
     /// planes; smaller ones may become caps or box faces. Default 0.3 m
     /// (assumed: hand-size objects).
@@ -194,6 +213,7 @@ impl Default for AutoSettings {
             curved_margin: 0.1,
             cone_margin: 0.05,
             min_cone_half_angle_deg: 4.0,
+            rms_ratio: 1.3,
             large_plane_m: 0.3,
             part_angle_deg: 10.0,
             edge_gap_m: 0.02,
@@ -220,6 +240,7 @@ impl AutoSettings {
             ("part_angle_deg", self.part_angle_deg),
             ("normal_tol_deg", self.normal_tol_deg),
             ("edge_gap_m", self.edge_gap_m),
+            ("rms_ratio", self.rms_ratio),
         ];
         for (name, v) in pos {
             if !(v > 0.0 && v.is_finite()) {
@@ -493,7 +514,14 @@ fn local_surface(g: &Grid, seed: usize, s: &AutoSettings) -> Option<Local> {
     let (va, vb) = (eig.eigenvectors.column(0), eig.eigenvectors.column(1));
     let (k1, k2, d2) = if ka.abs() >= kb.abs() { (ka, kb, vb) } else { (kb, ka, va) };
     let dir2 = (d2[0] * t1 + d2[1] * t2).normalize_or_zero();
-    let sk = 2.0 * s.sigma_m * inv[(0, 0)].max(inv[(2, 2)]).max(0.0).sqrt();
+    // The curvature's standard deviation from the noise the quadric
+    // leaves (its residual with 6 parameters fitted), floored at a tenth
+    // of `sigma_m`: `sigma_m` bounds the noise from above (the RMS tests),
+    // and a surface less noisy than that shows its curvature in a smaller
+    // window.
+    let dof = (rows.len() as f64 - 6.0).max(1.0);
+    let noise = (ss / dof).sqrt().max(0.1 * s.sigma_m);
+    let sk = 2.0 * noise * inv[(0, 0)].max(inv[(2, 2)]).max(0.0).sqrt();
     let flat = (s.flat_sigmas * sk).max(1.0 / s.max_radius_m);
     let q = p - o;
     let (u, v) = (q.dot(t1), q.dot(t2));
@@ -561,6 +589,51 @@ fn flood(mask: &[bool], w: usize, start: usize, seen: &mut [bool]) -> Vec<usize>
 struct Cand {
     model: Primitive,
     pixels: Vec<usize>,
+}
+
+/// Whether `c` beats `b` (the selection rule): more pixels, unless both
+/// are curved and `b` covers the same surface (half of the smaller set shared) with at least
+/// `1 - cone_margin` of `c`'s pixels and `rms_ratio` times less RMS;
+/// `c` wins in the mirrored case with fewer pixels too.
+fn better(g: &Grid, c: &Cand, b: &Cand, s: &AutoSettings) -> bool {
+    let (nc, nb) = (c.pixels.len() as f64, b.pixels.len() as f64);
+    let curved = |m: &Primitive| !matches!(m, Primitive::Plane(_));
+    let close = curved(&c.model) && curved(&b.model) && nc.min(nb) >= (1.0 - s.cone_margin) * nc.max(nb);
+    if close && shared(&c.pixels, &b.pixels) * 2 >= c.pixels.len().min(b.pixels.len()) {
+        let (rc, rb) = (rms_of(g, &c.model, &c.pixels), rms_of(g, &b.model, &b.pixels));
+        if s.rms_ratio * rc < rb {
+            return true;
+        }
+        if s.rms_ratio * rb < rc {
+            return false;
+        }
+    }
+    nc > nb
+}
+
+/// Pixels in both ascending lists.
+fn shared(a: &[usize], b: &[usize]) -> usize {
+    let (mut i, mut j, mut n) = (0, 0, 0);
+    while i < a.len() && j < b.len() {
+        match a[i].cmp(&b[j]) {
+            std::cmp::Ordering::Less => i += 1,
+            std::cmp::Ordering::Greater => j += 1,
+            std::cmp::Ordering::Equal => {
+                n += 1;
+                i += 1;
+                j += 1;
+            }
+        }
+    }
+    n
+}
+
+/// The RMS distance of `pixels` to `model` (infinite for none).
+fn rms_of(g: &Grid, model: &Primitive, pixels: &[usize]) -> f64 {
+    if pixels.is_empty() {
+        return f64::INFINITY;
+    }
+    (pixels.iter().map(|&i| model.distance(g.pts[i]).powi(2)).sum::<f64>() / pixels.len() as f64).sqrt()
 }
 
 /// Whether the RMS distance of `pixels` to `model` is within
@@ -667,10 +740,9 @@ fn fit_curved(g: &Grid, near: &[usize], seed: usize, init: Primitive, s: &AutoSe
     (rms_ok(g, &fit.primitive, &pixels, s) && identifiable(g, &fit.primitive, &pixels, s)).then_some(Cand { model: fit.primitive, pixels })
 }
 
-/// The initial cone from a fitted cylinder: half-angle 0.05 rad, apex
-/// behind the points.
-fn cone_from(c: &Cylinder) -> Cone {
-    let th: f64 = 0.05;
+/// The initial cone from a fitted cylinder: half-angle `th` (radians),
+/// the cylinder's radius at its point, apex behind it along `-axis`.
+fn cone_from(c: &Cylinder, th: f64) -> Cone {
     let t = c.radius / th.tan();
     Cone { apex: c.point - t * c.axis, axis: c.axis, half_angle: th, extent: [0.0, 0.0] }
 }
@@ -693,7 +765,7 @@ fn best_for_seed(g: &Grid, free: &[bool], seed: usize, s: &AutoSettings) -> Opti
     let mut best_curved: Option<Cand> = None;
     let consider = |best: &mut Option<Cand>, c: Option<Cand>| {
         if let Some(c) = c
-            && best.as_ref().is_none_or(|b| c.pixels.len() > b.pixels.len())
+            && best.as_ref().is_none_or(|b| better(g, &c, b, s))
         {
             *best = Some(c);
         }
@@ -702,14 +774,41 @@ fn best_for_seed(g: &Grid, free: &[bool], seed: usize, s: &AutoSettings) -> Opti
         let clamp = |r: f64| r.clamp(s.min_radius_m, s.max_radius_m);
         let rs = clamp(2.0 / (loc.k1 + loc.k2.max(0.0)));
         let sphere = Sphere { centre: loc.point - rs * loc.normal, radius: rs };
-        consider(&mut best_curved, fit_curved(g, &near, seed, Primitive::Sphere(sphere), s));
+        // Each hypothesis is fitted on the pixels near its own surface
+        // (within twice its radius of its centre or axis): the start's
+        // median distance sets the robust fit's first band, and the other
+        // objects within `reach_m` would widen it beyond the object.
+        let around = |keep: &dyn Fn(DVec3) -> bool| -> Vec<usize> { near.iter().copied().filter(|&i| keep(g.pts[i])).collect() };
+        let near_s = around(&|p: DVec3| (p - sphere.centre).length() <= 2.0 * rs);
+        consider(&mut best_curved, fit_curved(g, &near_s, seed, Primitive::Sphere(sphere), s));
         let rc = clamp(1.0 / loc.k1);
         if loc.dir2.length() > 0.5 {
             let cyl = Cylinder { point: loc.point - rc * loc.normal, axis: loc.dir2, radius: rc, extent: [0.0, 0.0] };
-            let fitted = fit_curved(g, &near, seed, Primitive::Cylinder(cyl), s);
+            let near_c = around(&|p: DVec3| {
+                let q = p - cyl.point;
+                (q - q.dot(cyl.axis) * cyl.axis).length() <= 2.0 * rc
+            });
+            let fitted = fit_curved(g, &near_c, seed, Primitive::Cylinder(cyl), s);
             if let Some(Cand { model: Primitive::Cylinder(fc), pixels }) = &fitted {
                 let n_cyl = pixels.len();
-                let cone = fit_curved(g, &near, seed, Primitive::Cone(cone_from(fc)), s);
+                // Starts: nearly the cylinder (half-angle 0.05 rad), and
+                // further ones (opening the other way; 0.3 rad, a
+                // hand-size cone's) for where the wide band of a high
+                // `sigma_m` lets the near start settle on a poor cone. A
+                // cone from a further start wins only by a clearly lower
+                // RMS (it can also settle on a cone covering a cylinder's
+                // rim and the table's edge: more pixels, not a cone).
+                let flipped = Cylinder { axis: -fc.axis, ..*fc };
+                let mut cone: Option<Cand> = None;
+                let mut far = false;
+                for (k, (c, th)) in [(fc, 0.05), (&flipped, 0.05), (fc, 0.3), (&flipped, 0.3)].into_iter().enumerate() {
+                    if let Some(c2) = fit_curved(g, &near, seed, Primitive::Cone(cone_from(c, th)), s)
+                        && cone.as_ref().is_none_or(|c1| better(g, &c2, c1, s))
+                    {
+                        cone = Some(c2);
+                        far = k > 0;
+                    }
+                }
                 let min_angle = s.min_cone_half_angle_deg.to_radians();
                 let mut cyl = fitted.clone();
                 let mut cone_ok = false;
@@ -725,7 +824,16 @@ fn best_for_seed(g: &Grid, free: &[bool], seed: usize, s: &AutoSettings) -> Opti
                     if n_rival > n_cyl {
                         cyl = rival;
                     }
-                    cone_ok = cp.len() as f64 > (1.0 + s.cone_margin) * n_cyl.max(n_rival) as f64;
+                    let n_best = n_cyl.max(n_rival);
+                    // A cone that explains about as many pixels (within
+                    // the margin) but leaves clearly less RMS than the
+                    // cylinder (the band of a noise level set well above
+                    // the frame's real noise lets a cylinder cover a cone):
+                    // a systematic misfit adds in quadrature to the noise.
+                    let cyl_rms = cyl.as_ref().map_or(f64::INFINITY, |c| rms_of(g, &c.model, &c.pixels));
+                    let tighter = cp.len() as f64 >= (1.0 - s.cone_margin) * n_best as f64
+                        && s.rms_ratio * rms_of(g, &Primitive::Cone(*k), cp) < cyl_rms;
+                    cone_ok = tighter || (!far && cp.len() as f64 > (1.0 + s.cone_margin) * n_best as f64);
                 }
                 consider(&mut best_curved, if cone_ok { cone } else { cyl });
             }
@@ -758,7 +866,18 @@ fn refine(g: &Grid, free: &[bool], c: Cand, s: &AutoSettings) -> Cand {
                 Primitive::Plane(_) => return c,
             };
             let Ok(refit) = refit else { return c };
-            let model = refit.primitive;
+            let mut model = refit.primitive;
+            // A cone refitted on its region to below the smallest
+            // half-angle is a cylinder (started from its axis and middle
+            // radius).
+            if let Primitive::Cone(k) = model
+                && k.half_angle < s.min_cone_half_angle_deg.to_radians()
+            {
+                let mid = 0.5 * (k.extent[0] + k.extent[1]);
+                let start = Cylinder { point: k.apex + mid * k.axis, axis: k.axis, radius: k.radius_at(mid), extent: [0.0, 0.0] };
+                let Ok(cf) = fit_cylinder(&pts, Some(start), &fs) else { return c };
+                model = cf.primitive;
+            }
             let band = s.band();
             let mut mask = vec![false; g.pts.len()];
             for &i in &near {
@@ -811,7 +930,7 @@ pub fn find_primitives(points: &[DVec3], width: usize, height: usize, settings: 
         for _ in 0..s.seeds_per_round {
             let seed = avail[rng.random_range(0..avail.len())];
             if let Some(c) = best_for_seed(&g, &free, seed, s)
-                && best.as_ref().is_none_or(|b| c.pixels.len() > b.pixels.len())
+                && best.as_ref().is_none_or(|b| better(&g, &c, b, s))
             {
                 best = Some(c);
             }
