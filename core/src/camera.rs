@@ -53,6 +53,20 @@ impl Distortion {
         (xd, yd)
     }
 
+    /// The Jacobian of [`Distortion::distort`] at `(x, y)`:
+    /// `(dxd/dx, dxd/dy, dyd/dy)` (`dyd/dx = dxd/dy`).
+    pub fn jacobian(&self, x: f64, y: f64) -> (f64, f64, f64) {
+        let Distortion { k1, k2, k3, p1, p2 } = *self;
+        let r2 = x * x + y * y;
+        let r4 = r2 * r2;
+        let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+        let dr = k1 + 2.0 * k2 * r2 + 3.0 * k3 * r4;
+        let dxx = radial + 2.0 * x * x * dr + 2.0 * p1 * y + 6.0 * p2 * x;
+        let dxy = 2.0 * x * y * dr + 2.0 * p1 * x + 2.0 * p2 * y;
+        let dyy = radial + 2.0 * y * y * dr + 6.0 * p1 * y + 2.0 * p2 * x;
+        (dxx, dxy, dyy)
+    }
+
     /// Inverts [`Distortion::distort`] by Newton's method on the 2 x 2
     /// Jacobian (converges in a few steps for any lens a ToF camera has;
     /// stops at 1e-14 in normalised units).
@@ -86,6 +100,20 @@ impl Distortion {
         }
         (x, y)
     }
+}
+
+/// The derivatives of a pixel `(u, v) = (fx xd + cx, fy yd + cy)` with
+/// respect to the lens terms `fx, fy, cx, cy, k1, k2, k3, p1, p2`, at the
+/// ideal normalised point `(x, y)` that the distortion maps to `(xd, yd)`:
+/// the rows of the lens fits' Jacobians ([`crate::lens_fit`],
+/// [`crate::zhang`]).
+pub fn lens_jacobian(fx: f64, fy: f64, x: f64, y: f64, xd: f64, yd: f64) -> ([f64; 9], [f64; 9]) {
+    let r2 = x * x + y * y;
+    let (r4, r6) = (r2 * r2, r2 * r2 * r2);
+    (
+        [xd, 0.0, 1.0, 0.0, fx * x * r2, fx * x * r4, fx * x * r6, fx * 2.0 * x * y, fx * (r2 + 2.0 * x * x)],
+        [0.0, yd, 0.0, 1.0, fy * y * r2, fy * y * r4, fy * y * r6, fy * (r2 + 2.0 * y * y), fy * 2.0 * x * y],
+    )
 }
 
 /// Pinhole intrinsics plus distortion: the geometric part of a camera

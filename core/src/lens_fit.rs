@@ -25,7 +25,7 @@
 //! The robust sigma is `median(|e| sqrt(w / mean w)) / 1.1774`: the median
 //! of a two-dimensional Gaussian error's length is `sigma sqrt(2 ln 2)`.
 
-use crate::camera::{CameraModel, Distortion};
+use crate::camera::{CameraModel, Distortion, lens_jacobian};
 use crate::error::{CoreError, Result};
 use crate::frame::Frame;
 use crate::mesa::{X, Y, Z};
@@ -352,53 +352,22 @@ fn normal_equations(p: &Vec12, rays: &PixelRays, mask: &[bool]) -> (Mat12, Vec12
             continue;
         }
         let (x, y) = (q.x / q.z, q.y / q.z);
-        let r2 = x * x + y * y;
         let (xd, yd) = d.distort(x, y);
         let eu = fx * xd + cx - (i % rays.width) as f64;
         let ev = fy * yd + cy - (i / rays.width) as f64;
         if !(eu.is_finite() && ev.is_finite()) {
             continue;
         }
-        let (r4, r6) = (r2 * r2, r2 * r2 * r2);
         // d(xd, yd) / d(x, y), for the origin's terms.
-        let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
-        let dr = k1 + 2.0 * k2 * r2 + 3.0 * k3 * r4;
-        let dxx = radial + 2.0 * x * x * dr + 2.0 * p1 * y + 6.0 * p2 * x;
-        let dxy = 2.0 * x * y * dr + 2.0 * p1 * x + 2.0 * p2 * y;
-        let dyy = radial + 2.0 * y * y * dr + 6.0 * p1 * y + 2.0 * p2 * x;
+        let (dxx, dxy, dyy) = d.jacobian(x, y);
         // d(x, y) / d(tx, ty, tz): x = (X - tx) / (Z - tz).
         let iz = 1.0 / q.z;
         let (dx_t, dy_t) = ([-iz, 0.0, x * iz], [0.0, -iz, y * iz]);
         let du_t: [f64; 3] = std::array::from_fn(|k| fx * (dxx * dx_t[k] + dxy * dy_t[k]));
         let dv_t: [f64; 3] = std::array::from_fn(|k| fy * (dxy * dx_t[k] + dyy * dy_t[k]));
-        let ju = Vec12::from_column_slice(&[
-            xd,
-            0.0,
-            1.0,
-            0.0,
-            fx * x * r2,
-            fx * x * r4,
-            fx * x * r6,
-            fx * 2.0 * x * y,
-            fx * (r2 + 2.0 * x * x),
-            du_t[0],
-            du_t[1],
-            du_t[2],
-        ]);
-        let jv = Vec12::from_column_slice(&[
-            0.0,
-            yd,
-            0.0,
-            1.0,
-            fy * y * r2,
-            fy * y * r4,
-            fy * y * r6,
-            fy * (r2 + 2.0 * y * y),
-            fy * 2.0 * x * y,
-            dv_t[0],
-            dv_t[1],
-            dv_t[2],
-        ]);
+        let (lu, lv) = lens_jacobian(fx, fy, x, y, xd, yd);
+        let ju = Vec12::from_iterator(lu.into_iter().chain(du_t));
+        let jv = Vec12::from_iterator(lv.into_iter().chain(dv_t));
         let w = rays.weights[i];
         jtj += w * (ju * ju.transpose() + jv * jv.transpose());
         jte += w * (eu * ju + ev * jv);

@@ -19,7 +19,7 @@
 //! toolbox's `k1, k2, p1, p2, k3`), the same parameterisation the ray fit of
 //! [`crate::lens_fit`] uses.
 
-use crate::camera::{CameraModel, Distortion};
+use crate::camera::{CameraModel, Distortion, lens_jacobian};
 use glam::DVec3;
 use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, SMatrix, Vector3};
 
@@ -457,13 +457,7 @@ impl Problem<'_> {
                 if !(eu.is_finite() && ev.is_finite()) {
                     continue;
                 }
-                let r2 = x * x + y * y;
-                let (r4, r6) = (r2 * r2, r2 * r2 * r2);
-                let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
-                let dr = k1 + 2.0 * k2 * r2 + 3.0 * k3 * r4;
-                let dxx = radial + 2.0 * x * x * dr + 2.0 * p1 * y + 6.0 * p2 * x;
-                let dxy = 2.0 * x * y * dr + 2.0 * p1 * x + 2.0 * p2 * y;
-                let dyy = radial + 2.0 * y * y * dr + 6.0 * p1 * y + 2.0 * p2 * x;
+                let (dxx, dxy, dyy) = d.jacobian(x, y);
                 // d(u, v) / dq through x = qx / qz, y = qy / qz.
                 let iz = 1.0 / q.z;
                 let dx_q = [iz, 0.0, -x * iz];
@@ -472,28 +466,9 @@ impl Problem<'_> {
                 let dv_q: [f64; 3] = std::array::from_fn(|k| fy * (dxy * dx_q[k] + dyy * dy_q[k]));
                 let mut ju = SMatrix::<f64, L, 1>::zeros();
                 let mut jv = SMatrix::<f64, L, 1>::zeros();
-                ju.as_mut_slice()[..INTRINSICS].copy_from_slice(&[
-                    xd,
-                    0.0,
-                    1.0,
-                    0.0,
-                    fx * x * r2,
-                    fx * x * r4,
-                    fx * x * r6,
-                    fx * 2.0 * x * y,
-                    fx * (r2 + 2.0 * x * x),
-                ]);
-                jv.as_mut_slice()[..INTRINSICS].copy_from_slice(&[
-                    0.0,
-                    yd,
-                    0.0,
-                    1.0,
-                    fy * y * r2,
-                    fy * y * r4,
-                    fy * y * r6,
-                    fy * (r2 + 2.0 * y * y),
-                    fy * 2.0 * x * y,
-                ]);
+                let (lu, lv) = lens_jacobian(fx, fy, x, y, xd, yd);
+                ju.as_mut_slice()[..INTRINSICS].copy_from_slice(&lu);
+                jv.as_mut_slice()[..INTRINSICS].copy_from_slice(&lv);
                 for a in 0..3 {
                     let dq = (rots[a].0 * pv - rots[a].1 * pv) / (2.0 * h);
                     ju[INTRINSICS + a] = du_q[0] * dq.x + du_q[1] * dq.y + du_q[2] * dq.z;
