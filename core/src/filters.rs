@@ -194,6 +194,17 @@ impl JumpEdgeFilter {
     /// Flags jump edges of `range` into `out` (true = jump edge). Invalid
     /// pixels are not flagged (they are invalid anyway).
     pub fn apply(&self, range: &[f32], out: &mut Vec<bool>) {
+        self.apply_above_noise(range, 0.0, out);
+    }
+
+    /// As [`Self::apply`], but a neighbour flags `p` only where its range
+    /// also differs from `r(p)` by more than `floor_m`. Close to the camera
+    /// the line-up cone's band `r(p) (1 - d_p)` shrinks below the range
+    /// noise (at 0.1 m and 5 degrees with 0.2-degree pixels: 3.7 mm), and
+    /// noise alone would flag a smooth surface; a floor of a few noise
+    /// sigmas keeps only steps that noise cannot make. `floor_m = 0` is
+    /// the paper's filter.
+    pub fn apply_above_noise(&self, range: &[f32], floor_m: f32, out: &mut Vec<bool>) {
         let (w, h) = (self.width, self.height);
         out.clear();
         out.resize(w * h, false);
@@ -213,7 +224,7 @@ impl JumpEdgeFilter {
                         continue;
                     }
                     let rq = range[r as usize * w + c as usize];
-                    if valid_range(rq) && (rq < lo || rq > hi) {
+                    if valid_range(rq) && (rq < lo || rq > hi) && (rq - rp).abs() > floor_m {
                         flag = true;
                         break;
                     }
@@ -373,5 +384,32 @@ mod tests {
         let range: Vec<f32> = rays.iter().map(|r| (1.5 * n.z / r.dot(n)) as f32).collect();
         f.apply(&range, &mut flags);
         assert!(flags.iter().all(|&b| !b));
+    }
+    #[test]
+    fn the_noise_floor_spares_noisy_close_surfaces_but_not_real_steps() {
+        // A wall at 0.1 m with +-5 mm of alternating noise: 10 % steps,
+        // more than the 5-degree cone's band with these 0.3-degree pixels
+        // (7.5 % on the diagonal), so the paper's filter flags it; a 15 mm
+        // floor does not, and still flags a 100 mm step.
+        let (w, h) = (40, 30);
+        let cam = CameraModel::centred(w, h, 8e-3, 40e-6);
+        let rays = cam.pixel_rays();
+        let f = JumpEdgeFilter::new(&rays, w, h, 5f64.to_radians());
+        let range: Vec<f32> = (0..w * h)
+            .map(|i| {
+                let (row, col) = (i / w, i % w);
+                let noise = if (row + col) % 2 == 0 { 0.005 } else { -0.005 };
+                let z = if col < 20 { 0.1 + noise } else { 0.2 + noise };
+                (z / rays[i].z) as f32
+            })
+            .collect();
+        let mut flags = Vec::new();
+        f.apply(&range, &mut flags);
+        assert!(flags.iter().filter(|&&b| b).count() > w * h / 3);
+        f.apply_above_noise(&range, 0.015, &mut flags);
+        for (i, &flag) in flags.iter().enumerate() {
+            let col = i % w;
+            assert_eq!(flag, (19..=20).contains(&col), "col {col}");
+        }
     }
 }

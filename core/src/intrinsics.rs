@@ -35,7 +35,9 @@ pub struct IntrinsicsCalibration {
     pub k3: f64,
     pub p1: f64,
     pub p2: f64,
-    /// Views the fit used, and its RMS reprojection error (px).
+    /// Views (checkerboard poses, or planes) the fit used, and its RMS
+    /// reprojection error (px; 0 for a lens fitted to planes, which has no
+    /// image points to reproject).
     pub views: usize,
     pub rms_px: f64,
 }
@@ -110,7 +112,7 @@ impl IntrinsicsCalibration {
     pub fn save(&self, path: &Path) -> Result<()> {
         let body = toml::to_string(self).map_err(|e| CoreError::Invalid { path: path.to_path_buf(), message: e.to_string() })?;
         let text = format!(
-            "# tofpipe stage-1 calibration: pinhole intrinsics (px) and Brown-Conrady distortion, fitted to checkerboard corners (tofpipe-core's zhang module)\n{body}"
+            "# tofpipe stage-1 calibration: pinhole intrinsics (px) and Brown-Conrady distortion, fitted as `source` says (checkerboard corners: tofpipe-core's zhang module; flat surfaces: its plane_lens module)\n{body}"
         );
         crate::fsutil::write_atomic(path, text.as_bytes())
     }

@@ -57,6 +57,7 @@ pub mod occupancy;
 pub mod path;
 pub mod pipe;
 pub mod plane;
+pub mod plane_lens;
 pub mod primitives;
 pub mod recording;
 pub mod ring;

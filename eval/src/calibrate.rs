@@ -177,7 +177,7 @@ fn stage2(data: &Path, out: &Path) -> Result<String> {
 }
 
 /// Whether `out` may be replaced: absent, or a calibration of `format`.
-fn check_replaceable(out: &Path, format: &str) -> Result<()> {
+pub(crate) fn check_replaceable(out: &Path, format: &str) -> Result<()> {
     let refuse = |why: &str| {
         EvalError::Core(CoreError::Invalid {
             path: out.to_path_buf(),

@@ -5,6 +5,7 @@
 
 pub mod bench;
 pub mod calibrate;
+pub mod calibrate_planes;
 pub mod crosscheck;
 pub mod demo;
 pub mod diagnose;

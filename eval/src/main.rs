@@ -106,12 +106,33 @@ enum Command {
         /// Stage 1: the board's square size in metres (with --board).
         #[arg(long)]
         square_m: Option<f64>,
-        /// Dataset of the target (its gt.range is the known geometry).
+        /// Dataset of the target (its gt.range is the known geometry); with --planes also a MESA folder or a measured recording's sidecar.
         #[arg(long)]
         data: PathBuf,
         /// Calibration file to write (TOML); an existing file is replaced only if it is a calibration of the same stage.
         #[arg(long)]
         out: PathBuf,
+        /// Stage 1 without a checkerboard: the lens that makes these pixel rectangles of one frame flattest, C0,R0,C1,R1;... (columns C0..C1, rows R0..R1, ends excluded; each shows one plane, e.g. a wall and a table).
+        #[arg(long)]
+        planes: Option<String>,
+        /// With --planes: pairs of regions known to be perpendicular, A-B,... (0-based), e.g. 0-1 for a wall and the table before it.
+        #[arg(long)]
+        perpendicular: Option<String>,
+        /// With --planes: fit the radial term k2 too (else only the focal length and k1).
+        #[arg(long)]
+        fit_k2: bool,
+        /// With --planes: also fit a range offset and write it here as a stage-2 file (the same offset at every pixel).
+        #[arg(long)]
+        range_out: Option<PathBuf>,
+        /// With --planes: the frame (0-based).
+        #[arg(long, default_value_t = 0)]
+        frame: usize,
+        /// With --planes: camera profile of the start lens, for a recording without one (e.g. mlx75027).
+        #[arg(long)]
+        camera: Option<String>,
+        /// With --planes: the folder of a sidecar's arrays, when not beside it.
+        #[arg(long)]
+        data_dir: Option<PathBuf>,
     },
     /// Score a navigation run against the truth of its dataset: writes DIR/score.json, DIR/score.md and DIR/plots/*.png.
     Score {
@@ -407,7 +428,47 @@ fn run(cli: Cli) -> Result<String, EvalError> {
         Command::Navigate { data, out, config, debug, map, calibration } => {
             navigate::run(&data, &out, config.as_deref(), debug, map.as_deref(), calibration.as_deref())
         }
-        Command::Calibrate { stage, data, out, board, square_m } => calibrate::run(stage, &data, &out, board.as_deref(), square_m),
+        Command::Calibrate {
+            stage,
+            data,
+            out,
+            board,
+            square_m,
+            planes: Some(planes),
+            perpendicular,
+            fit_k2,
+            range_out,
+            frame,
+            camera,
+            data_dir,
+        } => {
+            if stage != 1 || board.is_some() || square_m.is_some() {
+                return Err(tofpipe_eval::error::EvalError::input(
+                    "--planes",
+                    "is stage 1 without a checkerboard: give --stage 1 and no --board/--square-m",
+                ));
+            }
+            tofpipe_eval::calibrate_planes::run(&tofpipe_eval::calibrate_planes::PlanesArgs {
+                data,
+                frame,
+                data_dir,
+                camera,
+                planes,
+                perpendicular,
+                fit_k2,
+                out,
+                range_out,
+            })
+        }
+        Command::Calibrate { stage, data, out, board, square_m, perpendicular, fit_k2, range_out, camera, data_dir, .. } => {
+            if perpendicular.is_some() || fit_k2 || range_out.is_some() || camera.is_some() || data_dir.is_some() {
+                return Err(tofpipe_eval::error::EvalError::input(
+                    "--perpendicular/--fit-k2/--range-out/--camera/--data-dir",
+                    "belong to --planes (stage 1 from flat surfaces)",
+                ));
+            }
+            calibrate::run(stage, &data, &out, board.as_deref(), square_m)
+        }
         Command::Map { scene, out } => map_cmd::run(&scene, &out),
         Command::Fit(a) => fit_cmd::run(&a),
         Command::Report(a) => report::run(&a),

@@ -32,6 +32,8 @@ fn args(data: &Path, out: PathBuf) -> FitArgs {
         axis: None,
         sigma_m: 0.004,
         decimation: None,
+        smooth: 0,
+        edge_floor_m: 0.0,
         calibration: None,
         known_plane: None,
         camera: None,

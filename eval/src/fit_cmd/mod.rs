@@ -16,7 +16,7 @@ pub mod truth;
 use crate::error::{EvalError, Result};
 use glam::DVec3;
 use std::path::{Path, PathBuf};
-use tofpipe_core::filters::JumpEdgeFilter;
+use tofpipe_core::filters::{JumpEdgeFilter, median_of_least_span};
 use tofpipe_core::plane::{PlaneFitSettings, fit_plane_robust};
 use tofpipe_core::primitives::auto::{self, AutoSettings, Found, Shape};
 use tofpipe_core::primitives::{Cylinder, FitSettings, Sphere, fit_cone, fit_cylinder, fit_sphere};
@@ -74,6 +74,19 @@ pub struct FitArgs {
     /// Fit every n-th pixel in each direction (auto mode; 1 = all).
     #[arg(long)]
     pub decimation: Option<usize>,
+    /// Passes of the grasping paper's median-of-least-span filter over the
+    /// range first (0 = none). Each pass halves the variance of white
+    /// noise on a smooth surface about as a 3 x 3 median does, and keeps
+    /// jump edges sharp; for frames whose per-pixel noise is above the
+    /// pixel pitch (the MLX75027 table top: 3-5 mm at 1-2 mm pitch).
+    #[arg(long, default_value_t = 0)]
+    pub smooth: usize,
+    /// A neighbour marks a jump edge only where the two ranges also differ
+    /// by more than this (m; 0 = the paper's filter). Close to the camera
+    /// the filter's band falls below the noise and flags smooth surfaces;
+    /// a few noise sigmas keep only the steps noise cannot make.
+    #[arg(long, default_value_t = 0.0)]
+    pub edge_floor_m: f64,
     /// Calibration files applied first, comma-separated: a stage-1 lens
     /// (`tofpipe calibrate --stage 1`) and/or a stage-2 range map
     /// (`--stage 2`).
@@ -118,6 +131,12 @@ fn numbers(what: &str, s: &str, n: usize) -> Result<Vec<f64>> {
 /// The camera-frame points of a range image, NaN where there is no
 /// measurement or the jump-edge filter flags a mixed pixel.
 pub fn points_of(camera: &tofpipe_core::camera::CameraModel, range: &[f32]) -> (Vec<DVec3>, usize) {
+    points_above_noise(camera, range, 0.0)
+}
+
+/// As [`points_of`], with the jump-edge filter's noise floor `edge_floor_m`
+/// ([`JumpEdgeFilter::apply_above_noise`]).
+pub fn points_above_noise(camera: &tofpipe_core::camera::CameraModel, range: &[f32], edge_floor_m: f64) -> (Vec<DVec3>, usize) {
     let rays = camera.pixel_rays();
     // The grasping paper's jump-edge filter (section II.C) with the
     // navigation's default half-angle: mixed pixels between an object and
@@ -125,7 +144,7 @@ pub fn points_of(camera: &tofpipe_core::camera::CameraModel, range: &[f32]) -> (
     let phi = tofpipe_core::NavConfig::default().filters.jump_edge_angle_deg.to_radians();
     let filter = JumpEdgeFilter::new(&rays, camera.width, camera.height, phi);
     let mut edges = Vec::new();
-    filter.apply(range, &mut edges);
+    filter.apply_above_noise(range, edge_floor_m as f32, &mut edges);
     let mut removed = 0;
     let pts = rays
         .iter()
@@ -160,8 +179,16 @@ pub fn fit(a: &FitArgs) -> Result<FitOutcome> {
     if !(a.sigma_m > 0.0 && a.sigma_m.is_finite()) {
         return Err(EvalError::input(format!("--sigma-m {}", a.sigma_m), "must be a positive noise level in metres"));
     }
-    let (points, jump_edges) = points_of(&frame.camera, &frame.range);
+    if !(a.edge_floor_m >= 0.0 && a.edge_floor_m.is_finite()) {
+        return Err(EvalError::input(format!("--edge-floor-m {}", a.edge_floor_m), "must be a range step of 0 m or more"));
+    }
     let (w, h) = (frame.camera.width, frame.camera.height);
+    let (mut smoothed, mut span, mut median) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..a.smooth {
+        median_of_least_span(&frame.range, w, h, &mut smoothed, &mut span, &mut median);
+        std::mem::swap(&mut frame.range, &mut smoothed);
+    }
+    let (points, jump_edges) = points_above_noise(&frame.camera, &frame.range, a.edge_floor_m);
     let found = match a.mode {
         Mode::Auto => {
             let mut s = AutoSettings { sigma_m: a.sigma_m, ..AutoSettings::default() };

@@ -38,7 +38,11 @@ fn grey(amplitude: &[f32]) -> Vec<f64> {
     amplitude.iter().map(|a| if a.is_finite() && *a > 0.0 { (((*a as f64).ln() - lo) / span).clamp(0.0, 1.0) } else { 0.0 }).collect()
 }
 
-/// Writes the overlay: enlarged to at least 480 px wide, a legend below.
+/// Primitives with fewer pixels get no number on the picture.
+const LABEL_MIN_PIXELS: usize = 150;
+
+/// Writes the overlay: enlarged to at least 480 px wide, each primitive's
+/// number on it, a legend below.
 pub fn write_overlay(path: &Path, w: usize, h: usize, amplitude: &[f32], seg: &[u16], doc: &PrimitivesDoc) -> Result<()> {
     crate::style::ensure_registered();
     let z = (480 / w).max(1);
@@ -74,6 +78,29 @@ pub fn write_overlay(path: &Path, w: usize, h: usize, amplitude: &[f32], seg: &[
     {
         let root = BitMapBackend::with_buffer(&mut buf, (cw, ch)).into_drawing_area();
         let font = crate::style::FAMILY;
+        // Each primitive's number at the centroid of its pixels (those of
+        // at least LABEL_MIN_PIXELS), so that the legend can be read
+        // against the picture.
+        let mut sums = vec![(0.0f64, 0.0f64, 0usize); doc.primitives.len()];
+        for (p, &s) in seg.iter().enumerate() {
+            if s > 0 && (s as usize) <= sums.len() {
+                let e = &mut sums[s as usize - 1];
+                e.0 += (p % w) as f64;
+                e.1 += (p / w) as f64;
+                e.2 += 1;
+            }
+        }
+        for (k, &(sx, sy, n)) in sums.iter().enumerate() {
+            if n < LABEL_MIN_PIXELS {
+                continue;
+            }
+            let (x, y) = (((sx / n as f64 + 0.5) * z as f64) as i32, ((sy / n as f64 + 0.5) * z as f64) as i32);
+            let text = doc.primitives[k].index.to_string();
+            let half = 4 * text.len() as i32 + 2;
+            root.draw(&Rectangle::new([(x - half, y - 8), (x + half, y + 8)], RGBColor(20, 20, 20).filled()))
+                .map_err(|e| png_err(path, e))?;
+            root.draw(&Text::new(text, (x - half + 2, y - 7), (font, 13).into_font().color(&WHITE))).map_err(|e| png_err(path, e))?;
+        }
         for (k, p) in doc.primitives.iter().enumerate() {
             let c = palette[k % palette.len()];
             let (x, y) = (8 + (k % 2) as i32 * (cw as i32 / 2), ih as i32 + 6 + 18 * (k / 2) as i32);
