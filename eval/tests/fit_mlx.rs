@@ -65,7 +65,7 @@ fn planes_calibrate_the_lens_and_the_automatic_mode_finds_wall_table_and_blocks(
     println!("{summary}");
     let cam = tofpipe_core::intrinsics::IntrinsicsCalibration::load(&lens).unwrap().camera();
     let cal = tofpipe_core::calibration::RangeCalibration::load(&range).unwrap();
-    // A wide lens (measured: fx 374.7 px, 81 degrees across) with barrel
+    // A wide lens (measured: fx 374.7 px, 107 degrees across) with barrel
     // distortion (k1 -0.30): the image circle of the frame's vignetting
     // is narrower than the sensor. The offset puts the table's nearest
     // pixels at the camera's feet, not behind it (measured +261 mm; with

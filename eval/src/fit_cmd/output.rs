@@ -74,6 +74,14 @@ pub struct KnownPlaneRecord {
     pub rms_after_m: f64,
 }
 
+fn is_zero_usize(v: &usize) -> bool {
+    *v == 0
+}
+
+fn is_zero_f64(v: &f64) -> bool {
+    *v == 0.0
+}
+
 /// `primitives.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -87,6 +95,12 @@ pub struct PrimitivesDoc {
     /// "auto" or "manual".
     pub mode: String,
     pub sigma_m: f64,
+    /// Passes of the median-of-least-span filter (`--smooth`) and the
+    /// jump-edge filter's noise floor (`--edge-floor-m`); absent: 0.
+    #[serde(default, skip_serializing_if = "is_zero_usize")]
+    pub smooth: usize,
+    #[serde(default, skip_serializing_if = "is_zero_f64")]
+    pub edge_floor_m: f64,
     /// The stage-2 calibration file applied, if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub calibration: Option<String>,
@@ -195,6 +209,8 @@ pub fn document(a: &FitArgs, o: &FitOutcome) -> PrimitivesDoc {
             Mode::Manual => "manual".into(),
         },
         sigma_m: a.sigma_m,
+        smooth: a.smooth,
+        edge_floor_m: a.edge_floor_m,
         calibration: a.calibration.clone(),
         known_plane: o.known_plane.as_ref().map(|k| KnownPlaneRecord {
             given: a.known_plane.clone().unwrap_or_default(),

@@ -38,16 +38,30 @@ fn grey(amplitude: &[f32]) -> Vec<f64> {
     amplitude.iter().map(|a| if a.is_finite() && *a > 0.0 { (((*a as f64).ln() - lo) / span).clamp(0.0, 1.0) } else { 0.0 }).collect()
 }
 
-/// Primitives with fewer pixels get no number on the picture.
+/// Primitives with fewer pixels get no number on the picture and no line
+/// in the legend (primitives.json lists them all).
 const LABEL_MIN_PIXELS: usize = 150;
 
 /// Writes the overlay: enlarged to at least 480 px wide, each primitive's
-/// number on it, a legend below.
+/// number on it, a legend below (three columns beyond 16 entries).
 pub fn write_overlay(path: &Path, w: usize, h: usize, amplitude: &[f32], seg: &[u16], doc: &PrimitivesDoc) -> Result<()> {
     crate::style::ensure_registered();
     let z = (480 / w).max(1);
     let (iw, ih) = (w * z, h * z);
-    let rows = doc.primitives.len().div_ceil(2);
+    // The pixels of each primitive: its number goes at their centroid and
+    // into the legend when it has at least LABEL_MIN_PIXELS.
+    let mut sums = vec![(0.0f64, 0.0f64, 0usize); doc.primitives.len()];
+    for (p, &s) in seg.iter().enumerate() {
+        if s > 0 && (s as usize) <= sums.len() {
+            let e = &mut sums[s as usize - 1];
+            e.0 += (p % w) as f64;
+            e.1 += (p / w) as f64;
+            e.2 += 1;
+        }
+    }
+    let shown: Vec<usize> = (0..doc.primitives.len()).filter(|&k| sums[k].2 >= LABEL_MIN_PIXELS).collect();
+    let columns = if shown.len() > 16 { 3 } else { 2 };
+    let rows = shown.len().div_ceil(columns);
     let legend_h = 8 + 18 * rows.max(1);
     let (cw, ch) = (iw.max(480) as u32, (ih + legend_h) as u32);
     let g = grey(amplitude);
@@ -78,18 +92,6 @@ pub fn write_overlay(path: &Path, w: usize, h: usize, amplitude: &[f32], seg: &[
     {
         let root = BitMapBackend::with_buffer(&mut buf, (cw, ch)).into_drawing_area();
         let font = crate::style::FAMILY;
-        // Each primitive's number at the centroid of its pixels (those of
-        // at least LABEL_MIN_PIXELS), so that the legend can be read
-        // against the picture.
-        let mut sums = vec![(0.0f64, 0.0f64, 0usize); doc.primitives.len()];
-        for (p, &s) in seg.iter().enumerate() {
-            if s > 0 && (s as usize) <= sums.len() {
-                let e = &mut sums[s as usize - 1];
-                e.0 += (p % w) as f64;
-                e.1 += (p / w) as f64;
-                e.2 += 1;
-            }
-        }
         for (k, &(sx, sy, n)) in sums.iter().enumerate() {
             if n < LABEL_MIN_PIXELS {
                 continue;
@@ -101,9 +103,10 @@ pub fn write_overlay(path: &Path, w: usize, h: usize, amplitude: &[f32], seg: &[
                 .map_err(|e| png_err(path, e))?;
             root.draw(&Text::new(text, (x - half + 2, y - 7), (font, 13).into_font().color(&WHITE))).map_err(|e| png_err(path, e))?;
         }
-        for (k, p) in doc.primitives.iter().enumerate() {
+        for (slot, &k) in shown.iter().enumerate() {
+            let p = &doc.primitives[k];
             let c = palette[k % palette.len()];
-            let (x, y) = (8 + (k % 2) as i32 * (cw as i32 / 2), ih as i32 + 6 + 18 * (k / 2) as i32);
+            let (x, y) = (8 + (slot % columns) as i32 * (cw as i32 / columns as i32), ih as i32 + 6 + 18 * (slot / columns) as i32);
             root.draw(&Rectangle::new([(x, y + 2), (x + 12, y + 14)], c.filled())).map_err(|e| png_err(path, e))?;
             let mut label = format!("{} {}", p.index, p.kind);
             if let Some(r) = p.radius_m {
