@@ -153,7 +153,47 @@ fn grasping_observations_are_zero_for_the_ideal_camera() {
     ] {
         assert!(value(k).abs() < bound, "{k}: {}", value(k));
     }
+    // The manual mode starts at the true radius: its centres are exact
+    // within the fit's round-off (measured 0.12 mm). The automatic mode's
+    // own errors remain: the cone's centre is off by 1 cm on exact ranges
+    // (tests/tests/tabletop_auto.rs) and its one smoothing pass
+    // (AUTO_SMOOTH_PASSES) rounds the objects' edges (measured mean
+    // 5.5 mm) and costs it two of the eight objects on exact ranges
+    // (measured 6 of 8; 8 of 8 unsmoothed).
+    assert!(value("translation_error_manual") < 0.5, "{}", value("translation_error_manual"));
+    assert!(value("translation_error_auto") < 8.0, "{}", value("translation_error_auto"));
+    let (found, of) = d.auto_found["defaults"];
+    assert!(of == 8 && found >= 6, "{found} of {of}");
     assert!(tmp.path().join("g/grasping.md").is_file());
+}
+
+/// The automatic mode on the sr3000 model's table top (corrected onto the
+/// known table): the paper's smoothing filter first lets it find the
+/// objects through the model's noise; without it the noise hides their
+/// curvature. Measured (seed 3): 5 of the 8 objects of their own kind
+/// with `--smooth 1` (cube and brick within 1 cm, the spheres and a
+/// cylinder within 5 cm: `diagnose --paper grasping` adds stage 2 and gets
+/// 7 of 8 at 13.6 mm), 1 without.
+#[test]
+fn smoothing_lets_the_automatic_mode_find_objects_under_the_sr3000_model() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("top");
+    render("tabletop", "sr3000", &data, &[]);
+    let matched = |smooth: usize| {
+        let mut a = args(&data, tmp.path().join(format!("fit{smooth}")));
+        a.known_plane = Some("table".into());
+        a.smooth = smooth;
+        let o = fit(&a).unwrap();
+        let doc = tofpipe_eval::fit_cmd::output::document(&a, &o);
+        let ids: Vec<String> =
+            doc.primitives.iter().filter(|p| p.kind != "plane").filter_map(|p| p.truth.as_ref().map(|t| t.id.clone())).collect();
+        println!("smooth {smooth}: {ids:?}");
+        ids
+    };
+    let smoothed = matched(1);
+    assert!(smoothed.len() >= 4, "{smoothed:?}");
+    let raw = matched(0);
+    assert!(raw.len() <= 2 && raw.len() < smoothed.len(), "{raw:?}");
 }
 
 /// Bad input: a calibration for another sensor size, a known plane that

@@ -174,6 +174,14 @@ pub fn calibrated(shot: &Shot, cal: Option<&RangeCalibration>, table: &str) -> R
     Ok((rms, range))
 }
 
+/// Passes of the grasping paper's median-of-least-span filter (its first
+/// filter, section II.C) before the automatic mode. One (assumed): the
+/// `sr3000` model's 4-9 mm of noise on the objects otherwise hides a 2-5 cm
+/// radius in the mode's 7 x 7 curvature window (no object found); a pass
+/// lets it find five of the eight (`tofpipe fit --smooth 1` on the table
+/// top), and a second pass rounds the objects' edges away.
+pub const AUTO_SMOOTH_PASSES: usize = 1;
+
 /// The recognition modes on a calibrated table-top frame: the mean
 /// translation error of the objects the automatic mode finds (and how many
 /// of the curved and box objects it finds), and that of the manual mode
@@ -182,7 +190,16 @@ pub fn recognition(shot: &Shot, range: &[f32]) -> Result<((f64, usize, usize), f
     let (pts, _) = fit_cmd::points_of(&shot.camera, range);
     let (w, h) = (shot.camera.width, shot.camera.height);
     let objects: Vec<&ObjectTruth> = shot.truth.objects.iter().filter(|o| o.kind != "plane" && o.visible_px > 0).collect();
-    let found = find_primitives(&pts, w, h, &AutoSettings { sigma_m: SIGMA_M, ..AutoSettings::default() })
+    // The automatic mode sees the range after the paper's first filter too
+    // (`tofpipe fit --smooth`), AUTO_SMOOTH_PASSES times.
+    let mut smooth = range.to_vec();
+    let (mut tmp, mut span, mut median) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..AUTO_SMOOTH_PASSES {
+        tofpipe_core::filters::median_of_least_span(&smooth, w, h, &mut tmp, &mut span, &mut median);
+        std::mem::swap(&mut smooth, &mut tmp);
+    }
+    let (auto_pts, _) = fit_cmd::points_of(&shot.camera, &smooth);
+    let found = find_primitives(&auto_pts, w, h, &AutoSettings { sigma_m: SIGMA_M, ..AutoSettings::default() })
         .map_err(|e| EvalError::input("automatic mode", e.to_string()))?;
     let mut auto_errs = Vec::new();
     for o in &objects {

@@ -9,7 +9,7 @@ use serde::Serialize;
 /// from the pipeline, lens scattering, poor camera calibration and other
 /// camera imperfections").
 pub const DEFECTS: [(&str, &str); 9] = [
-    ("multipath", "secondary reflections from the pipe wall"),
+    ("multipath", "secondary reflections between surfaces"),
     ("psf", "lens scattering"),
     ("wiggling", "range error periodic in range (calibration)"),
     ("fpn", "per-pixel offsets and gains (calibration)"),
