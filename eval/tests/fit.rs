@@ -28,6 +28,8 @@ fn args(data: &Path, out: PathBuf) -> FitArgs {
         mode: Mode::Auto,
         kind: None,
         seed_pixel: None,
+        position: None,
+        fix_shape: false,
         radius_m: None,
         axis: None,
         sigma_m: 0.004,
@@ -95,6 +97,49 @@ fn manual_mode_recovers_the_curved_objects() {
             assert!(f.is_file(), "{}", f.display());
         }
     }
+}
+
+/// The paper's manual mode proper: the shape held fixed at the true radius
+/// and the start given as a position 2 cm off the true centre (no seed
+/// pixel): the pose alone is fitted, within 2 mm (as above), and the
+/// radius comes back exactly as given.
+#[test]
+fn manual_mode_with_fixed_shape_from_an_initial_position() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("top");
+    render("tabletop", "ideal", &data, &[]);
+    let ds = tofpipe_core::dataset::Dataset::open(&data).unwrap();
+    let objects = &ds.meta.frames[0].truth.objects;
+    for (id, kind) in [("sphere_large", ManualKind::Sphere), ("cylinder_large", ManualKind::Cylinder)] {
+        let o = objects.iter().find(|o| o.id == id).unwrap();
+        let r = o.radius_m.unwrap();
+        let start = glam::DVec3::from_array(o.centre_m) + glam::DVec3::new(0.014, -0.014, 0.0);
+        let mut a = args(&data, tmp.path().join(id));
+        a.mode = Mode::Manual;
+        a.kind = Some(kind);
+        a.position = Some(format!("{},{},{}", start.x, start.y, start.z));
+        a.radius_m = Some(r);
+        a.fix_shape = true;
+        let summary = run(&a).unwrap();
+        let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(tmp.path().join(id).join("primitives.json")).unwrap()).unwrap();
+        let p = &doc["primitives"][0];
+        assert_eq!(p["truth"]["id"], id, "{summary}");
+        assert_eq!(p["radius_m"].as_f64().unwrap(), r, "{summary}");
+        assert!(p["truth"]["translation_err_m"].as_f64().unwrap() < 2e-3, "{id}: {}", p["truth"]);
+    }
+    // A cone's shape is fitted, and a seed pixel and a position together
+    // are ambiguous: both refused with the flags named.
+    let mut a = args(&data, tmp.path().join("cone"));
+    a.mode = Mode::Manual;
+    a.kind = Some(ManualKind::Cone);
+    a.seed_pixel = Some("80,70".into());
+    a.fix_shape = true;
+    let e = fit(&a).err().expect("refused").to_string();
+    assert!(e.contains("--fix-shape") && e.contains("cone"), "{e}");
+    a.kind = Some(ManualKind::Sphere);
+    a.position = Some("0,0,1".into());
+    let e = fit(&a).err().expect("refused").to_string();
+    assert!(e.contains("--seed-pixel and --position"), "{e}");
 }
 
 /// Stage 3 on the ideal table top whose ranges are all 3 cm too long (the

@@ -30,6 +30,8 @@ fn fit_args(data_dir: &Path, calibration: Option<String>, out: PathBuf) -> FitAr
         mode: Mode::Auto,
         kind: None,
         seed_pixel: None,
+        position: None,
+        fix_shape: false,
         radius_m: None,
         axis: None,
         sigma_m: 0.003,

@@ -121,7 +121,7 @@ pub(crate) fn circle_start(points: &[DVec3], idx: &[usize], o: DVec3, axis: DVec
 }
 
 /// The finished cylinder: canonical axis sign and the inliers' extent.
-fn finish(c: Cylinder, points: &[DVec3], inliers: &[usize]) -> Cylinder {
+pub(crate) fn finish(c: Cylinder, points: &[DVec3], inliers: &[usize]) -> Cylinder {
     let axis = canonical_axis(c.axis);
     let (lo, hi) = inliers
         .iter()

@@ -39,6 +39,7 @@
 pub mod auto;
 pub mod cone;
 pub mod cylinder;
+pub mod fixed;
 pub mod sphere;
 
 use crate::plane::sym_eigen3;
@@ -53,6 +54,7 @@ pub use sphere::Sphere;
 
 pub use cone::fit_cone;
 pub use cylinder::fit_cylinder;
+pub use fixed::{fit_cylinder_fixed_radius, fit_sphere_fixed_radius};
 pub use sphere::fit_sphere;
 
 /// Why a primitive could not be fitted, or an input was refused.

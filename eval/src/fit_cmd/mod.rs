@@ -19,7 +19,9 @@ use std::path::{Path, PathBuf};
 use tofpipe_core::filters::{JumpEdgeFilter, median_of_least_span};
 use tofpipe_core::plane::{PlaneFitSettings, fit_plane_robust};
 use tofpipe_core::primitives::auto::{self, AutoSettings, Found, Shape};
-use tofpipe_core::primitives::{Cylinder, FitSettings, Sphere, fit_cone, fit_cylinder, fit_sphere};
+use tofpipe_core::primitives::{
+    Cylinder, FitSettings, Sphere, fit_cone, fit_cylinder, fit_cylinder_fixed_radius, fit_sphere, fit_sphere_fixed_radius,
+};
 
 pub use input::KnownPlane;
 
@@ -60,6 +62,17 @@ pub struct FitArgs {
     /// Manual mode: a pixel on the primitive, COL,ROW.
     #[arg(long)]
     pub seed_pixel: Option<String>,
+    /// Manual mode, instead of --seed-pixel: an initial guess of the
+    /// primitive's position in the camera frame, X,Y,Z (m; a sphere's
+    /// centre, a point on a cylinder's axis). The pixel whose point lies
+    /// nearest it seeds the blob.
+    #[arg(long)]
+    pub position: Option<String>,
+    /// Manual mode: hold the shape fixed, as the grasping paper's manual
+    /// mode does (a sphere's or cylinder's radius stays --radius-m; only
+    /// the pose is fitted).
+    #[arg(long)]
+    pub fix_shape: bool,
     /// Manual mode: the starting radius (m; sphere, cylinder). Default 0.05.
     #[arg(long)]
     pub radius_m: Option<f64>,
@@ -207,8 +220,13 @@ pub fn fit(a: &FitArgs) -> Result<FitOutcome> {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ManualRequest {
     pub kind: ManualKind,
-    /// A pixel on the primitive (column, row).
+    /// A pixel on the primitive (column, row); ignored where `position`
+    /// is given.
     pub seed: (usize, usize),
+    /// An initial guess of the position (camera frame, m).
+    pub position: Option<DVec3>,
+    /// Hold the radius at `radius_m` (sphere, cylinder).
+    pub fix_shape: bool,
     /// The starting radius (m).
     pub radius_m: f64,
     /// The cylinder's starting axis (camera frame); `None`: the dominant
@@ -220,13 +238,27 @@ pub struct ManualRequest {
 impl ManualRequest {
     fn from_args(a: &FitArgs) -> Result<ManualRequest> {
         let kind = a.kind.ok_or_else(|| EvalError::input("--mode manual", "needs --kind plane|sphere|cylinder|cone"))?;
-        let seed = a.seed_pixel.as_deref().ok_or_else(|| EvalError::input("--mode manual", "needs --seed-pixel COL,ROW"))?;
-        let v = numbers("--seed-pixel", seed, 2)?;
-        if v[0] < 0.0 || v[1] < 0.0 {
-            return Err(EvalError::input(format!("--seed-pixel {seed}"), "must not be negative"));
+        let position = a.position.as_deref().map(|s| numbers("--position", s, 3).map(|v| DVec3::from_slice(&v))).transpose()?;
+        let seed = match (a.seed_pixel.as_deref(), position) {
+            (Some(_), Some(_)) => return Err(EvalError::input("--seed-pixel and --position", "give one of them, not both")),
+            (None, Some(_)) => (0, 0),
+            (None, None) => return Err(EvalError::input("--mode manual", "needs --seed-pixel COL,ROW or --position X,Y,Z")),
+            (Some(seed), None) => {
+                let v = numbers("--seed-pixel", seed, 2)?;
+                if v[0] < 0.0 || v[1] < 0.0 {
+                    return Err(EvalError::input(format!("--seed-pixel {seed}"), "must not be negative"));
+                }
+                (v[0] as usize, v[1] as usize)
+            }
+        };
+        if a.fix_shape && !matches!(kind, ManualKind::Sphere | ManualKind::Cylinder) {
+            return Err(EvalError::input(
+                format!("--fix-shape with --kind {kind:?}"),
+                "holds a sphere's or a cylinder's radius; a plane has no shape parameter and a cone's is fitted",
+            ));
         }
         let axis = a.axis.as_deref().map(|s| numbers("--axis", s, 3).map(|v| DVec3::from_slice(&v))).transpose()?;
-        Ok(ManualRequest { kind, seed: (v[0] as usize, v[1] as usize), radius_m: a.radius_m.unwrap_or(0.05), axis, sigma_m: a.sigma_m })
+        Ok(ManualRequest { kind, seed, position, fix_shape: a.fix_shape, radius_m: a.radius_m.unwrap_or(0.05), axis, sigma_m: a.sigma_m })
     }
 }
 
@@ -244,8 +276,24 @@ const CAP_COS: f64 = 0.966;
 /// [`JOIN_M`], within three radii of it) fitted as the given kind from a
 /// start at the seed (the paper's "seed pixel or initial pose").
 pub fn manual(r: &ManualRequest, points: &[DVec3], w: usize, h: usize) -> Result<Found> {
-    let (kind, (col, row), radius) = (r.kind, r.seed, r.radius_m);
-    if col >= w || row >= h || points.len() != w * h {
+    let (kind, radius) = (r.kind, r.radius_m);
+    if points.len() != w * h {
+        return Err(EvalError::input("--mode manual", format!("{} points for a {w} x {h} frame", points.len())));
+    }
+    // An initial position seeds the blob at the pixel whose point lies
+    // nearest it.
+    let (col, row) = match r.position {
+        Some(p) if !p.is_finite() => return Err(EvalError::input(format!("--position {p}"), "must be three finite numbers")),
+        Some(p) => {
+            let nearest = (0..points.len())
+                .filter(|&i| points[i].is_finite())
+                .min_by(|&a, &b| (points[a] - p).length_squared().total_cmp(&(points[b] - p).length_squared()))
+                .ok_or_else(|| EvalError::input("--position", "the frame has no valid pixel"))?;
+            (nearest % w, nearest / w)
+        }
+        None => r.seed,
+    };
+    if col >= w || row >= h {
         return Err(EvalError::input(format!("--seed-pixel {col},{row}"), format!("outside the {w} x {h} frame")));
     }
     let seed_point = points[row * w + col];
@@ -316,11 +364,27 @@ pub fn manual(r: &ManualRequest, points: &[DVec3], w: usize, h: usize) -> Result
             (Shape::Plane(f.plane), f.inliers, f.rms_m)
         }
         ManualKind::Sphere => {
-            let f = fit_sphere(&region, Sphere::from_seed(seed_point, radius), &settings).map_err(fail)?;
+            let start = match r.position {
+                Some(p) => Some(Sphere { centre: p, radius }),
+                None => Sphere::from_seed(seed_point, radius),
+            };
+            let f = match (r.fix_shape, start) {
+                (true, Some(st)) => fit_sphere_fixed_radius(&region, st, &settings),
+                _ => fit_sphere(&region, start, &settings),
+            }
+            .map_err(fail)?;
             (as_shape(f.primitive), f.inliers, f.rms_m)
         }
         ManualKind::Cylinder => {
-            let f = fit_cylinder(&region, Cylinder::from_seed(seed_point, axis, radius), &settings).map_err(fail)?;
+            let start = match r.position {
+                Some(p) => axis.try_normalize().map(|a| Cylinder { point: p, axis: a, radius, extent: [0.0, 0.0] }),
+                None => Cylinder::from_seed(seed_point, axis, radius),
+            };
+            let f = match (r.fix_shape, start) {
+                (true, Some(st)) => fit_cylinder_fixed_radius(&region, st, &settings),
+                _ => fit_cylinder(&region, start, &settings),
+            }
+            .map_err(fail)?;
             (as_shape(f.primitive), f.inliers, f.rms_m)
         }
         ManualKind::Cone => {

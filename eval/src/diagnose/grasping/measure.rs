@@ -230,7 +230,18 @@ pub fn recognition(shot: &Shot, range: &[f32]) -> Result<((f64, usize, usize), f
             "cylinder" => ManualKind::Cylinder,
             _ => ManualKind::Cone,
         };
-        let req = ManualRequest { kind, seed: (mid % w, mid / w), radius_m: o.radius_m.unwrap_or(0.05), axis: None, sigma_m: SIGMA_M };
+        // The paper's manual mode holds the shape parameters fixed (its
+        // section IV); here at the object's true radius. A cone's shape is
+        // fitted.
+        let req = ManualRequest {
+            kind,
+            seed: (mid % w, mid / w),
+            position: None,
+            fix_shape: kind != ManualKind::Cone,
+            radius_m: o.radius_m.unwrap_or(0.05),
+            axis: None,
+            sigma_m: SIGMA_M,
+        };
         if let Ok(f) = fit_cmd::manual(&req, &pts, w, h) {
             manual_errs.push(fit_cmd::truth::compare(&f.shape, o).translation_err_m);
         }

@@ -91,7 +91,7 @@ pub const OBSERVATIONS: [Observation; 7] = [
         key: "translation_error_manual",
         what: "translation errors of about 2.5 cm in manual mode",
         source: "section V.D",
-        how: "mean over the curved objects, each fitted from its middle pixel with its true radius as the start",
+        how: "mean over the curved objects, each fitted from its middle pixel with its radius held at the true one (a cone's shape fitted), as the paper's manual mode holds the shape",
         unit: "mm",
         target: Target::Value { value: 25.0, relative: 0.5 },
     },
