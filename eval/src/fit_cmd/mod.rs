@@ -141,6 +141,18 @@ fn numbers(what: &str, s: &str, n: usize) -> Result<Vec<f64>> {
     }
 }
 
+/// `range` after `passes` of the grasping paper's median-of-least-span
+/// filter (its first filter, section II.C).
+pub fn smoothed(range: &[f32], w: usize, h: usize, passes: usize) -> Vec<f32> {
+    let mut cur = range.to_vec();
+    let (mut next, mut span, mut median) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..passes {
+        median_of_least_span(&cur, w, h, &mut next, &mut span, &mut median);
+        std::mem::swap(&mut cur, &mut next);
+    }
+    cur
+}
+
 /// The camera-frame points of a range image, NaN where there is no
 /// measurement or the jump-edge filter flags a mixed pixel.
 pub fn points_of(camera: &tofpipe_core::camera::CameraModel, range: &[f32]) -> (Vec<DVec3>, usize) {
@@ -196,11 +208,7 @@ pub fn fit(a: &FitArgs) -> Result<FitOutcome> {
         return Err(EvalError::input(format!("--edge-floor-m {}", a.edge_floor_m), "must be a range step of 0 m or more"));
     }
     let (w, h) = (frame.camera.width, frame.camera.height);
-    let (mut smoothed, mut span, mut median) = (Vec::new(), Vec::new(), Vec::new());
-    for _ in 0..a.smooth {
-        median_of_least_span(&frame.range, w, h, &mut smoothed, &mut span, &mut median);
-        std::mem::swap(&mut frame.range, &mut smoothed);
-    }
+    frame.range = smoothed(&frame.range, w, h, a.smooth);
     let (points, jump_edges) = points_above_noise(&frame.camera, &frame.range, a.edge_floor_m);
     let found = match a.mode {
         Mode::Auto => {

@@ -192,13 +192,7 @@ pub fn recognition(shot: &Shot, range: &[f32]) -> Result<((f64, usize, usize), f
     let objects: Vec<&ObjectTruth> = shot.truth.objects.iter().filter(|o| o.kind != "plane" && o.visible_px > 0).collect();
     // The automatic mode sees the range after the paper's first filter too
     // (`tofpipe fit --smooth`), AUTO_SMOOTH_PASSES times.
-    let mut smooth = range.to_vec();
-    let (mut tmp, mut span, mut median) = (Vec::new(), Vec::new(), Vec::new());
-    for _ in 0..AUTO_SMOOTH_PASSES {
-        tofpipe_core::filters::median_of_least_span(&smooth, w, h, &mut tmp, &mut span, &mut median);
-        std::mem::swap(&mut smooth, &mut tmp);
-    }
-    let (auto_pts, _) = fit_cmd::points_of(&shot.camera, &smooth);
+    let (auto_pts, _) = fit_cmd::points_of(&shot.camera, &fit_cmd::smoothed(range, w, h, AUTO_SMOOTH_PASSES));
     let found = find_primitives(&auto_pts, w, h, &AutoSettings { sigma_m: SIGMA_M, ..AutoSettings::default() })
         .map_err(|e| EvalError::input("automatic mode", e.to_string()))?;
     let mut auto_errs = Vec::new();
