@@ -22,26 +22,7 @@ fn render(name: &str, camera: &str, out: &Path, sets: &[&str]) {
 }
 
 fn args(data: &Path, out: PathBuf) -> FitArgs {
-    FitArgs {
-        data: data.to_path_buf(),
-        frame: 0,
-        mode: Mode::Auto,
-        kind: None,
-        seed_pixel: None,
-        position: None,
-        fix_shape: false,
-        radius_m: None,
-        axis: None,
-        sigma_m: 0.004,
-        decimation: None,
-        smooth: 0,
-        edge_floor_m: 0.0,
-        calibration: None,
-        known_plane: None,
-        camera: None,
-        data_dir: None,
-        out,
-    }
+    FitArgs::new(data.to_path_buf(), out)
 }
 
 /// Object `id`'s pixel nearest the centroid of its pixels in frame 0.

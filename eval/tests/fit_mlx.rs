@@ -13,7 +13,7 @@
 
 use std::path::{Path, PathBuf};
 use tofpipe_eval::calibrate_planes::{PlanesArgs, run};
-use tofpipe_eval::fit_cmd::{FitArgs, Mode, fit};
+use tofpipe_eval::fit_cmd::{FitArgs, fit};
 
 /// The wall above the blocks and the table before them (columns C0..C1,
 /// rows R0..R1), as the README's command gives them.
@@ -25,24 +25,14 @@ fn sidecar() -> PathBuf {
 
 fn fit_args(data_dir: &Path, calibration: Option<String>, out: PathBuf) -> FitArgs {
     FitArgs {
-        data: sidecar(),
-        frame: 0,
-        mode: Mode::Auto,
-        kind: None,
-        seed_pixel: None,
-        position: None,
-        fix_shape: false,
-        radius_m: None,
-        axis: None,
         sigma_m: 0.003,
         decimation: Some(2),
         smooth: 3,
         edge_floor_m: 0.012,
         calibration,
-        known_plane: None,
         camera: Some("mlx75027".into()),
         data_dir: Some(data_dir.to_path_buf()),
-        out,
+        ..FitArgs::new(sidecar(), out)
     }
 }
 

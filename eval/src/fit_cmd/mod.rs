@@ -122,6 +122,33 @@ pub struct FitArgs {
     pub out: PathBuf,
 }
 
+impl FitArgs {
+    /// The command line's defaults: the automatic mode on frame 0 of
+    /// `data`, written to `out`.
+    pub fn new(data: PathBuf, out: PathBuf) -> FitArgs {
+        FitArgs {
+            data,
+            frame: 0,
+            mode: Mode::Auto,
+            kind: None,
+            seed_pixel: None,
+            position: None,
+            fix_shape: false,
+            radius_m: None,
+            axis: None,
+            sigma_m: 0.004,
+            decimation: None,
+            smooth: 0,
+            edge_floor_m: 0.0,
+            calibration: None,
+            known_plane: None,
+            camera: None,
+            data_dir: None,
+            out,
+        }
+    }
+}
+
 /// The result of a fit, before it is written.
 pub struct FitOutcome {
     pub frame: input::FitFrame,
