@@ -110,7 +110,12 @@ pub fn run(a: &PlanesArgs) -> Result<String> {
         Some(p) => parse_pairs(p, regions.len())?,
         None => Vec::new(),
     };
-    let opts = PlaneLensOptions { fit_k2: a.fit_k2, fit_offset: a.range_out.is_some(), perpendicular, ..PlaneLensOptions::default() };
+    let opts = PlaneLensOptions {
+        fit_k2: a.fit_k2,
+        fit_offset: a.range_out.is_some(),
+        perpendicular: perpendicular.clone(),
+        ..PlaneLensOptions::default()
+    };
     let fit = fit_lens_to_planes(&frame.camera, &frame.range, &regions, &opts).map_err(|e| {
         let hint = match (&e, a.fit_k2) {
             (tofpipe_core::plane_lens::PlaneLensError::NoSolution, false) => {
@@ -147,10 +152,10 @@ pub fn run(a: &PlanesArgs) -> Result<String> {
         }
         .save(r)?;
     }
-    Ok(summary(&fit, &frame.camera, a))
+    Ok(summary(&fit, &frame.camera, &perpendicular, a))
 }
 
-fn summary(fit: &PlaneLensFit, start: &tofpipe_core::camera::CameraModel, a: &PlanesArgs) -> String {
+fn summary(fit: &PlaneLensFit, start: &tofpipe_core::camera::CameraModel, pairs: &[(usize, usize)], a: &PlanesArgs) -> String {
     let c = &fit.camera;
     let mut s = format!(
         "stage 1 lens from {} planes ({} evaluations{}):\n  fx {:.2} fy {:.2} (start {:.2}, {:+.1} %) cx {:.2} cy {:.2} k1 {:.4} k2 {:.4}\n",
@@ -179,7 +184,6 @@ fn summary(fit: &PlaneLensFit, start: &tofpipe_core::camera::CameraModel, a: &Pl
             r.plane.d
         );
     }
-    let pairs = a.perpendicular.as_deref().map(|p| parse_pairs(p, fit.regions.len()).unwrap_or_default()).unwrap_or_default();
     for ((p, after), before) in pairs.iter().zip(&fit.pair_angles_deg).zip(&fit.start_pair_angles_deg) {
         s += &format!("  planes {}-{}: {:.2} degrees apart (start lens {:.2})\n", p.0, p.1, after, before);
     }
